@@ -85,11 +85,31 @@ pub fn perceive(
     let (labels, segmentation_s) = match segmenter {
         Some(seg) => {
             let t = Instant::now();
+            let depth = if seg.needs_depth() {
+                if frame.camera.depth_sensor.is_some() {
+                    anyhow::bail!(
+                        "the segmentation network reads depth registered to the colour image; \
+                         this frame's depth is on a separate sensor's grid"
+                    );
+                }
+                let scale = frame.depth.scale as f32;
+                Some(
+                    frame
+                        .depth
+                        .data
+                        .iter()
+                        .map(|&d| f32::from(d) * scale)
+                        .collect::<Vec<f32>>(),
+                )
+            } else {
+                None
+            };
             let labels = seg
-                .predict(
+                .predict_rgbd(
                     frame.camera.width as usize,
                     frame.camera.height as usize,
                     &frame.color.data,
+                    depth.as_deref(),
                 )
                 .context("segmentation")?;
             (Some(labels), t.elapsed().as_secs_f64())

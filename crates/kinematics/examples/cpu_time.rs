@@ -1,6 +1,8 @@
 //! Per-call CPU time of FK and IK measured with the thread's own CPU clock
 //! (`/proc/thread-self/schedstat`), which stays meaningful on a loaded machine where
-//! wall-clock benchmarks are not. `cargo run --release -p evade-kinematics --example cpu_time`.
+//! wall-clock benchmarks are not. `cargo run --release -p evade-kinematics --example cpu_time`;
+//! arguments, if any, keep only the measurements whose names contain one of them
+//! (`… --example cpu_time -- fk ik_all`).
 
 use std::hint::black_box;
 
@@ -34,7 +36,11 @@ fn main() {
         .collect();
     let poses: Vec<Pose> = qs.iter().map(|q| arm.fk(q)).collect();
     let n = 2_000_000u64;
+    let filters: Vec<String> = std::env::args().skip(1).collect();
     let measure = |name: &str, f: &mut dyn FnMut(usize)| {
+        if !filters.is_empty() && !filters.iter().any(|w| name.contains(w.as_str())) {
+            return;
+        }
         let mut best = f64::INFINITY;
         for _ in 0..5 {
             let t0 = cpu_ns();
@@ -51,6 +57,9 @@ fn main() {
     });
     measure("fast_sin_cos", &mut |i| {
         black_box(evade_kinematics::sin_cos(black_box(xs[i])));
+    });
+    measure("sin_cos_lanes_6", &mut |i| {
+        black_box(evade_kinematics::sin_cos_lanes(black_box(&qs[i])));
     });
     measure("empty", &mut |i| {
         black_box(i);

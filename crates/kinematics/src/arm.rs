@@ -6,6 +6,8 @@ use glam::{DMat3, DVec3};
 use crate::model::{Dh, Joints, RobotModel};
 use crate::pose::Pose;
 use crate::trig::sin_cos_lanes;
+#[cfg(target_arch = "x86_64")]
+use crate::trig::{sin_cos_pd, sin_cos_pd_fma};
 
 /// A UR arm with its tool: the object FK and IK are asked of.
 #[derive(Clone, Debug, PartialEq)]
@@ -70,7 +72,7 @@ impl Arm {
     /// `base_from_flange` at `q` (closed form).
     #[inline]
     pub fn fk_flange(&self, q: &Joints) -> Pose {
-        flange_from_trig(&self.model.dh, &Trig::at(q))
+        flange_at(&self.model.dh, q)
     }
 
     /// `base_from_tcp` at `q`.
@@ -83,7 +85,7 @@ impl Arm {
         let mut dh = self.model.dh;
         let t = self.flange_from_tcp.translation;
         dh.d6 += t.z;
-        let mut pose = flange_from_trig(&dh, &Trig::at(q));
+        let mut pose = flange_at(&dh, q);
         let r = pose.rotation;
         if self.tcp_lateral {
             pose.translation += r.x_axis * t.x + r.y_axis * t.y;
@@ -207,43 +209,251 @@ pub(crate) struct Trig {
     pub c6: f64,
 }
 
-impl Trig {
-    /// The trig values at `q`: six `sin_cos` (θ1, θ2, θ2+θ3, θ2+θ3+θ4, θ5, θ6) evaluated as
-    /// one vector computation.
-    #[inline(always)]
-    pub fn at(q: &Joints) -> Trig {
+/// `base_from_flange` at `q`: on x86-64 the FMA build ([`flange_at_fma`]) when the CPU
+/// has FMA (one cached-flag test per call), else [`flange_at_sse2`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn flange_at(dh: &Dh, q: &Joints) -> Pose {
+    if std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has FMA (just tested).
+        unsafe { flange_at_fma(dh, q) }
+    } else {
+        flange_at_sse2(dh, q)
+    }
+}
+
+/// `base_from_flange` at `q`: [`flange_at_portable`] in SSE2 intrinsics (x86-64's
+/// baseline, no runtime detection): the three `sin_cos` vectors stay in registers and each
+/// pair below is one vector operation (LLVM's own vectorisation of the portable version
+/// spills them and reassembles pairs with shuffles). The same operations in the same order
+/// as the portable version, so the same values bit for bit (tested).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn flange_at_sse2(dh: &Dh, q: &Joints) -> Pose {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this code runs on has it;
+    // the intrinsics only compute on registers (no memory access).
+    unsafe {
         let q23 = q[1] + q[2];
-        let (s, c) = sin_cos_lanes(&[q[0], q[1], q23, q23 + q[3], q[4], q[5]]);
-        Trig {
-            s1: s[0],
-            c1: c[0],
-            s2: s[1],
-            c2: c[1],
-            s23: s[2],
-            c23: c[2],
-            s234: s[3],
-            c234: c[3],
-            s5: s[4],
-            c5: c[4],
-            s6: s[5],
-            c6: c[5],
+        let (s56, c56, ok56) = sin_cos_pd(_mm_setr_pd(q[4], q[5]));
+        let (s2, c2, ok2) = sin_cos_pd(_mm_setr_pd(q[1], q23));
+        let (s1, c1, ok1) = sin_cos_pd(_mm_setr_pd(q[0], q23 + q[3]));
+        if !(ok56 & ok2 & ok1) {
+            return flange_at_portable(dh, q);
+        }
+        closed_form_pd(dh, [s56, c56, s2, c2, s1, c1])
+    }
+}
+
+/// [`flange_at_sse2`] with the FMA `sin_cos` kernel ([`sin_cos_pd_fma`]): the trig values,
+/// and so the pose, differ from the other paths in the last bits (within 1e-15, tested);
+/// lanes past the kernel's range take [`flange_at_portable`] as there.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+#[inline(never)]
+fn flange_at_fma(dh: &Dh, q: &Joints) -> Pose {
+    use std::arch::x86_64::*;
+    let q23 = q[1] + q[2];
+    let (s56, c56, ok56) = sin_cos_pd_fma(_mm_setr_pd(q[4], q[5]));
+    let (s2, c2, ok2) = sin_cos_pd_fma(_mm_setr_pd(q[1], q23));
+    let (s1, c1, ok1) = sin_cos_pd_fma(_mm_setr_pd(q[0], q23 + q[3]));
+    if !(ok56 & ok2 & ok1) {
+        return flange_at_portable(dh, q);
+    }
+    closed_form_pd_fma(dh, [s56, c56, s2, c2, s1, c1])
+}
+
+/// The closed form of [`flange_at_portable`] on the SSE2 vectors of sines and cosines of
+/// (θ5, θ6), (θ2, θ2+θ3) and (θ1, θ2+θ3+θ4).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn closed_form_pd(dh: &Dh, trig: [std::arch::x86_64::__m128d; 6]) -> Pose {
+    use std::arch::x86_64::*;
+    let [s56, c56, s2, c2, s1, c1] = trig;
+    // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this code runs on has it;
+    // the intrinsics only compute on registers (no memory access).
+    unsafe {
+        let neg_hi = _mm_setr_pd(0.0, -0.0);
+        let lo = |v: __m128d| _mm_unpacklo_pd(v, v);
+        let hi = |v: __m128d| _mm_unpackhi_pd(v, v);
+        let k2 = |v: f64| _mm_set1_pd(v);
+        let (c5, s5) = (lo(c56), lo(s56));
+        let (c234, s234) = (hi(c1), hi(s1));
+        let (c1b, s1b) = (lo(c1), lo(s1));
+        let n = _mm_xor_pd(_mm_unpackhi_pd(c56, s56), neg_hi);
+        let v = _mm_unpackhi_pd(s56, c56);
+        let c5n = _mm_mul_pd(c5, n);
+        let a0 = _mm_sub_pd(_mm_mul_pd(c234, c5n), _mm_mul_pd(s234, v));
+        let a1 = _mm_add_pd(_mm_mul_pd(s234, c5n), _mm_mul_pd(c234, v));
+        let n2 = _mm_mul_pd(s5, n);
+        let r0 = _mm_add_pd(_mm_mul_pd(c1b, a0), _mm_mul_pd(s1b, n2));
+        let r1 = _mm_sub_pd(_mm_mul_pd(s1b, a0), _mm_mul_pd(c1b, n2));
+        let cs1 = _mm_unpacklo_pd(c1, s1);
+        let sc1 = _mm_xor_pd(_mm_unpacklo_pd(s1, c1), neg_hi);
+        let p234 = _mm_unpackhi_pd(c1, s1);
+        let az = _mm_mul_pd(_mm_xor_pd(s5, k2(-0.0)), p234);
+        let rz = _mm_add_pd(_mm_mul_pd(lo(az), cs1), _mm_mul_pd(c5, sc1));
+        let xy = _mm_sub_pd(
+            _mm_add_pd(
+                _mm_add_pd(
+                    _mm_mul_pd(k2(dh.a2), _mm_unpacklo_pd(c2, s2)),
+                    _mm_mul_pd(k2(dh.a3), _mm_unpackhi_pd(c2, s2)),
+                ),
+                _mm_mul_pd(k2(dh.d5), _mm_xor_pd(_mm_unpackhi_pd(s1, c1), neg_hi)),
+            ),
+            _mm_mul_pd(k2(dh.d6 * _mm_cvtsd_f64(s56)), p234),
+        );
+        let z = dh.d4 + dh.d6 * _mm_cvtsd_f64(c56);
+        let t = _mm_add_pd(_mm_mul_pd(lo(xy), cs1), _mm_mul_pd(k2(z), sc1));
+        let l0 = |v: __m128d| _mm_cvtsd_f64(v);
+        let l1 = |v: __m128d| _mm_cvtsd_f64(hi(v));
+        Pose {
+            rotation: DMat3::from_cols(
+                DVec3::new(l0(r0), l0(r1), l0(a1)),
+                DVec3::new(l1(r0), l1(r1), l1(a1)),
+                DVec3::new(l0(rz), l1(rz), l1(az)),
+            ),
+            translation: DVec3::new(l0(t), l1(t), dh.d1 + l1(xy)),
         }
     }
 }
 
-/// Closed-form UR flange pose from the trig values (no transcendental functions).
-///
-/// With `W = (Rz(θ1)·Rx(π/2))ᵀ·R = Rz(θ234)·N` and `N = Rx(π/2)·Rz(θ5)·Rx(−π/2)·Rz(θ6)`;
-/// the position follows from the planar 3R chain in the shoulder frame.
+/// [`closed_form_pd`] with fused multiply–adds for its products summed in pairs (the
+/// rounding differs in the last bits, see [`flange_at_fma`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
 #[inline]
-pub(crate) fn flange_from_trig(dh: &Dh, t: &Trig) -> Pose {
+fn closed_form_pd_fma(dh: &Dh, trig: [std::arch::x86_64::__m128d; 6]) -> Pose {
+    use std::arch::x86_64::*;
+    let [s56, c56, s2, c2, s1, c1] = trig;
+    let neg_hi = _mm_setr_pd(0.0, -0.0);
+    let lo = |v: __m128d| _mm_unpacklo_pd(v, v);
+    let hi = |v: __m128d| _mm_unpackhi_pd(v, v);
+    let k2 = |v: f64| _mm_set1_pd(v);
+    let (c5, s5) = (lo(c56), lo(s56));
+    let (c234, s234) = (hi(c1), hi(s1));
+    let (c1b, s1b) = (lo(c1), lo(s1));
+    let n = _mm_xor_pd(_mm_unpackhi_pd(c56, s56), neg_hi);
+    let v = _mm_unpackhi_pd(s56, c56);
+    let c5n = _mm_mul_pd(c5, n);
+    let a0 = _mm_fmsub_pd(c234, c5n, _mm_mul_pd(s234, v));
+    let a1 = _mm_fmadd_pd(s234, c5n, _mm_mul_pd(c234, v));
+    let n2 = _mm_mul_pd(s5, n);
+    let r0 = _mm_fmadd_pd(c1b, a0, _mm_mul_pd(s1b, n2));
+    let r1 = _mm_fmsub_pd(s1b, a0, _mm_mul_pd(c1b, n2));
+    let cs1 = _mm_unpacklo_pd(c1, s1);
+    let sc1 = _mm_xor_pd(_mm_unpacklo_pd(s1, c1), neg_hi);
+    let p234 = _mm_unpackhi_pd(c1, s1);
+    let az = _mm_mul_pd(_mm_xor_pd(s5, k2(-0.0)), p234);
+    let rz = _mm_fmadd_pd(lo(az), cs1, _mm_mul_pd(c5, sc1));
+    let xy = _mm_fnmadd_pd(
+        k2(dh.d6 * _mm_cvtsd_f64(s56)),
+        p234,
+        _mm_fmadd_pd(
+            k2(dh.d5),
+            _mm_xor_pd(_mm_unpackhi_pd(s1, c1), neg_hi),
+            _mm_fmadd_pd(
+                k2(dh.a2),
+                _mm_unpacklo_pd(c2, s2),
+                _mm_mul_pd(k2(dh.a3), _mm_unpackhi_pd(c2, s2)),
+            ),
+        ),
+    );
+    let z = dh.d6.mul_add(_mm_cvtsd_f64(c56), dh.d4);
+    let t = _mm_fmadd_pd(lo(xy), cs1, _mm_mul_pd(k2(z), sc1));
+    let l0 = |v: __m128d| _mm_cvtsd_f64(v);
+    let l1 = |v: __m128d| _mm_cvtsd_f64(hi(v));
+    Pose {
+        rotation: DMat3::from_cols(
+            DVec3::new(l0(r0), l0(r1), l0(a1)),
+            DVec3::new(l1(r0), l1(r1), l1(a1)),
+            DVec3::new(l0(rz), l1(rz), l1(az)),
+        ),
+        translation: DVec3::new(l0(t), l1(t), dh.d1 + l1(xy)),
+    }
+}
+
+/// `base_from_flange` at `q` on other targets.
+#[cfg(not(target_arch = "x86_64"))]
+#[inline(always)]
+fn flange_at(dh: &Dh, q: &Joints) -> Pose {
+    flange_at_portable(dh, q)
+}
+
+/// `base_from_flange` at `q`: the closed form of [`flange_rotation`] and
+/// [`flange_translation`] with the same operations in the same order (so the same values,
+/// bit for bit, as the IK's FK check), written as pairs: the six `sin_cos` (θ5, θ6 | θ2,
+/// θ2+θ3 | θ1, θ2+θ3+θ4) as one lane computation.
+#[cfg_attr(target_arch = "x86_64", cold, inline(never))]
+#[cfg_attr(not(target_arch = "x86_64"), inline(always))]
+fn flange_at_portable(dh: &Dh, q: &Joints) -> Pose {
+    let q23 = q[1] + q[2];
+    let (s, c) = sin_cos_lanes(&[q[4], q[5], q[1], q23, q[0], q23 + q[3]]);
+    let (s5, s6, s1, s234) = (s[0], s[1], s[4], s[5]);
+    let (c5, c6, c1, c234) = (c[0], c[1], c[4], c[5]);
+    // Rotation: n = (c6, −s6) and v = (s6, c6) give the x, y entries of N's first two
+    // columns; A = Rz(θ234)·N, R = Rz(θ1)·Rx(π/2)·A (see `flange_rotation`).
+    let n = [c6, -s6];
+    let v = [s6, c6];
+    let c5n = scale(c5, n);
+    let a0 = sub(scale(c234, c5n), scale(s234, v));
+    let a1 = add(scale(s234, c5n), scale(c234, v));
+    let n2 = scale(s5, n);
+    let r0 = add(scale(c1, a0), scale(s1, n2));
+    let r1 = sub(scale(s1, a0), scale(c1, n2));
+    // z entries: (a0.z, a1.z) = −s5·(c234, s234); (r0.z, r1.z) = a0.z·(c1, s1) + c5·(s1, −c1).
+    let cs1 = [c1, s1];
+    let sc1 = [s1, -c1];
+    let az = scale(-s5, [c234, s234]);
+    let rz = add(scale(az[0], cs1), scale(c5, sc1));
+    // Translation: the planar 3R chain (x, y) in the shoulder frame, then into the base.
+    let xy = sub(
+        add(
+            add(scale(dh.a2, [c[2], s[2]]), scale(dh.a3, [c[3], s[3]])),
+            scale(dh.d5, [s234, -c234]),
+        ),
+        scale(dh.d6 * s5, [c234, s234]),
+    );
+    let z = dh.d4 + dh.d6 * c5;
+    let t = add(scale(xy[0], cs1), scale(z, sc1));
+    Pose {
+        rotation: DMat3::from_cols(
+            DVec3::new(r0[0], r1[0], a1[0]),
+            DVec3::new(r0[1], r1[1], a1[1]),
+            DVec3::new(rz[0], rz[1], az[1]),
+        ),
+        translation: DVec3::new(t[0], t[1], dh.d1 + xy[1]),
+    }
+}
+
+#[inline(always)]
+fn scale(k: f64, v: [f64; 2]) -> [f64; 2] {
+    [k * v[0], k * v[1]]
+}
+
+#[inline(always)]
+fn add(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] + b[0], a[1] + b[1]]
+}
+
+#[inline(always)]
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+/// Closed-form UR flange pose from the trig values (no transcendental functions): the
+/// reference the FK paths are tested against.
+#[cfg(test)]
+fn flange_from_trig(dh: &Dh, t: &Trig) -> Pose {
     Pose {
         rotation: flange_rotation(t),
         translation: flange_translation(dh, t),
     }
 }
 
-/// The rotation of [`flange_from_trig`]; it reads θ1, θ234, θ5 and θ6 only.
+/// The closed-form UR flange rotation from the trig values; it reads θ1, θ234, θ5 and θ6
+/// only. With `W = (Rz(θ1)·Rx(π/2))ᵀ·R = Rz(θ234)·N` and
+/// `N = Rx(π/2)·Rz(θ5)·Rx(−π/2)·Rz(θ6)`.
 #[inline(always)]
 pub(crate) fn flange_rotation(t: &Trig) -> DMat3 {
     // Columns of N = Rx(π/2)·Rz(θ5)·Rx(−π/2)·Rz(θ6) as rows n0, n1 = (s6, c6, 0), n2; then
@@ -269,7 +479,7 @@ pub(crate) fn flange_rotation(t: &Trig) -> DMat3 {
     )
 }
 
-/// The translation of [`flange_from_trig`]: the planar 3R chain in the shoulder frame, then
+/// The closed-form UR flange position: the planar 3R chain in the shoulder frame, then
 /// into the base frame.
 #[inline(always)]
 pub(crate) fn flange_translation(dh: &Dh, t: &Trig) -> DVec3 {
@@ -355,6 +565,130 @@ mod tests {
                 .distance(&(base_from_tcp * *arm.tcp_from_flange()));
             assert!(dp < 1e-15 && da < 1e-14, "{tool:?}: {dp} {da}");
         }
+    }
+
+    #[test]
+    fn fk_paths_agree_bit_for_bit() {
+        // The SSE2 closed form, the portable one and the IK's FK check (on scalar sin_cos)
+        // give the same bits, also where a lane takes the standard library's sin_cos.
+        use crate::trig::sin_cos;
+        let dh = RobotModel::builtin("ur5e").unwrap().dh;
+        let mut state = 7u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 8.0 * std::f64::consts::PI
+        };
+        let wild = [1e7, -3e6, f64::NAN, 0.0, -0.0, f64::INFINITY];
+        let bits = |p: &Pose| {
+            let mut v = p.rotation.to_cols_array().to_vec();
+            v.extend(p.translation.to_array());
+            v.into_iter()
+                .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
+                .collect::<Vec<_>>()
+        };
+        for k in 0..5000 {
+            let mut q: Joints = std::array::from_fn(|_| next());
+            if k % 7 == 0 {
+                q[k % 6] = wild[(k / 7) % wild.len()];
+            }
+            let q23 = q[1] + q[2];
+            let ((s1, c1), (s2, c2), (s23, c23)) = (sin_cos(q[0]), sin_cos(q[1]), sin_cos(q23));
+            let ((s234, c234), (s5, c5), (s6, c6)) =
+                (sin_cos(q23 + q[3]), sin_cos(q[4]), sin_cos(q[5]));
+            let trig = Trig {
+                s1,
+                c1,
+                s2,
+                c2,
+                s23,
+                c23,
+                s234,
+                c234,
+                s5,
+                c5,
+                s6,
+                c6,
+            };
+            let reference = bits(&flange_from_trig(&dh, &trig));
+            #[cfg(target_arch = "x86_64")]
+            assert_eq!(bits(&flange_at_sse2(&dh, &q)), reference, "{q:?}");
+            #[cfg(not(target_arch = "x86_64"))]
+            assert_eq!(bits(&flange_at(&dh, &q)), reference, "{q:?}");
+            assert_eq!(bits(&flange_at_portable(&dh, &q)), reference, "{q:?}");
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn fma_fk_agrees_with_the_portable_path() {
+        // The FMA path rounds differently: within 1e-15 of the portable one (positions in
+        // metres, rotation entries), bit for bit where a lane takes the portable path.
+        if !std::arch::is_x86_feature_detected!("fma") {
+            return;
+        }
+        let mut state = 11u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let special = [
+            0.0,
+            -0.0,
+            std::f64::consts::FRAC_PI_2,
+            -std::f64::consts::PI,
+            std::f64::consts::PI,
+            2.0 * std::f64::consts::PI,
+            -std::f64::consts::TAU,
+            1e-300,
+        ];
+        let wild = [1e7, -3e6, f64::NAN, f64::INFINITY];
+        let entries = |p: &Pose| {
+            let mut v = p.rotation.to_cols_array().to_vec();
+            v.extend(p.translation.to_array());
+            v
+        };
+        let mut worst: f64 = 0.0;
+        for name in ["ur3", "ur5e", "ur10e"] {
+            let dh = RobotModel::builtin(name).unwrap().dh;
+            for k in 0..6000 {
+                let scale = if k % 3 == 0 {
+                    40.0
+                } else {
+                    4.0 * std::f64::consts::PI
+                };
+                let mut q: Joints = std::array::from_fn(|_| next() * scale);
+                if k % 5 == 0 {
+                    q[k % 6] = special[(k / 5) % special.len()];
+                    q[(k + 3) % 6] = special[(k / 7) % special.len()];
+                }
+                let portable = flange_at_portable(&dh, &q);
+                // SAFETY: the CPU has FMA (tested above).
+                let fused = unsafe { flange_at_fma(&dh, &q) };
+                let (a, b) = (entries(&fused), entries(&portable));
+                for i in 0..12 {
+                    worst = worst.max((a[i] - b[i]).abs());
+                }
+                assert_eq!(flange_at(&dh, &q), fused, "{q:?}");
+                if k % 11 == 0 {
+                    q[k % 6] = wild[(k / 11) % wild.len()];
+                    let bits = |p: &Pose| {
+                        entries(p)
+                            .into_iter()
+                            .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
+                            .collect::<Vec<_>>()
+                    };
+                    let portable = flange_at_portable(&dh, &q);
+                    // SAFETY: as above.
+                    let fused = unsafe { flange_at_fma(&dh, &q) };
+                    assert_eq!(bits(&fused), bits(&portable), "{q:?}");
+                }
+            }
+        }
+        assert!(worst <= 1e-15, "worst difference {worst:e}");
     }
 
     #[test]

@@ -22,7 +22,7 @@ use glam::{DMat3, DVec3};
 use crate::arm::{Arm, Trig, flange_rotation, flange_translation};
 use crate::model::Joints;
 use crate::pose::Pose;
-use crate::trig::{atan2_lanes_into, sin_cos};
+use crate::trig::{PIO2_HI, PIO2_LO, SHIFTER, atan2, atan2_lanes_into, sin_cos};
 
 /// How far past ±1 an `acos` argument may be and still count as ±1.
 pub const CLAMP_TOLERANCE: f64 = 1e-10;
@@ -264,15 +264,17 @@ pub fn equivalents_in_limits(q: &Joints, limits: &[[f64; 2]; 6], out: &mut Vec<J
     }
 }
 
-/// Lanes of the batched `atan2`: per shoulder branch θ1 and |θ5|, per wrist branch θ6 and
-/// |θ3|, per candidate θ2 and θ4.
+/// Lanes of the batched `atan2`: per shoulder branch θ1, |θ5|, and θ6 and θ234 of its first
+/// wrist branch (the second one's are π further on: its (c6, s6) and (c234, s234) are the
+/// first one's negated); per wrist branch |θ3|; per candidate θ2. θ4 = θ234 − θ2 − θ3 needs
+/// no lane of its own. 20 lanes: five AVX2 vectors.
 const ANGLE_Q1: usize = 0;
 const ANGLE_Q5: usize = 2;
 const ANGLE_Q6: usize = 4;
+const ANGLE_Q234: usize = 6;
 const ANGLE_Q3: usize = 8;
 const ANGLE_Q2: usize = 12;
-const ANGLE_Q4: usize = 20;
-const ANGLE_LANES: usize = 28;
+const ANGLE_LANES: usize = 20;
 
 /// [`solve_flange`] for the baseline target (SSE2 on x86-64).
 #[inline(never)]
@@ -292,9 +294,10 @@ fn solve_flange_avx2(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolut
 /// The solver in stages, none with a transcendental call: the shoulder branches (scalar),
 /// the four wrist branches as lanes (θ6, θ234, cos θ3; a failed test marks a lane dead
 /// rather than branching), the FK check's rotation per wrist branch (the elbow does not
-/// move it), the eight elbow candidates as lanes with the position check, then every angle
-/// from one batched `atan2`. Nothing is computed twice: θ1, θ5 per shoulder branch, θ6,
-/// θ3, θ234 per wrist branch.
+/// move it), the eight elbow candidates as lanes with the position check, then the angles
+/// from one batched `atan2` of 20 lanes (see [`ANGLE_LANES`]) and θ4 = θ234 − θ2 − θ3.
+/// Nothing is computed twice: θ1, θ5, θ6 and θ234 per shoulder branch (the second wrist
+/// branch's θ6 and θ234 are π on), θ3 per wrist branch.
 #[inline(always)]
 fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions) {
     let dh = &arm.model.dh;
@@ -383,6 +386,8 @@ fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions)
     let mut yp = [0.0; 4];
     let mut c3 = [1.0; 4];
     let mut s3_abs = [0.0; 4];
+    let mut s234_raw = [0.0; 4];
+    let mut c234_raw = [1.0; 4];
     for b in 0..4 {
         let i1 = b / 2;
         let sigma5 = if b % 2 == 0 { 1.0 } else { -1.0 };
@@ -396,8 +401,6 @@ fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions)
         let inv = sigma5 / s5_abs;
         s6[b] = if singular { s6_ref } else { -w2.y * inv };
         c6[b] = if singular { c6_ref } else { w2.x * inv };
-        angle_y[ANGLE_Q6 + b] = if singular { 0.0 } else { -sigma5 * w2.y };
-        angle_x[ANGLE_Q6 + b] = if singular { 1.0 } else { sigma5 * w2.x };
         // θ234 from W = Rz(θ234)·N.
         let n0 = DVec3::new(c5 * c6[b], -c5 * s6[b], -s5[b]);
         let c234r = w0.dot(n0);
@@ -407,6 +410,10 @@ fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions)
         let inv234 = 1.0 / n234;
         s234[b] = s234r * inv234;
         c234[b] = c234r * inv234;
+        // θ234 from the unscaled pair (dead branches get finite inputs below); at the wrist
+        // singularity θ6 is held, so the second branch's pair is not the first's negated.
+        s234_raw[b] = s234r;
+        c234_raw[b] = c234r;
         // Planar 3R.
         xp[b] = xt[i1] - dh.d5 * s234[b] + dh.d6 * s5[b] * c234[b];
         yp[b] = yt + dh.d5 * c234[b] + dh.d6 * s5[b] * s234[b];
@@ -425,11 +432,18 @@ fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions)
         if live[b] {
             angle_y[ANGLE_Q3 + b] = s3_abs[b];
             angle_x[ANGLE_Q3 + b] = c3[b];
-        } else {
-            angle_y[ANGLE_Q6 + b] = 0.0;
-            angle_x[ANGLE_Q6 + b] = 1.0;
         }
         elbow_singular[b] = s3_abs[b] < 1e-7;
+    }
+    for i1 in 0..2 {
+        // θ6 and θ234 of the first wrist branch; finite inputs where both branches are dead.
+        let b = 2 * i1;
+        let any_live = live[b] | live[b + 1];
+        let six = any_live & !wrist_singular[b];
+        angle_y[ANGLE_Q6 + i1] = if six { -w2[i1].y } else { 0.0 };
+        angle_x[ANGLE_Q6 + i1] = if six { w2[i1].x } else { 1.0 };
+        angle_y[ANGLE_Q234 + i1] = if any_live { s234_raw[b] } else { 0.0 };
+        angle_x[ANGLE_Q234 + i1] = if any_live { c234_raw[b] } else { 1.0 };
     }
     // The FK check, rotation part: per wrist branch (the elbow does not move it).
     let mut rotation_ok = [false; 4];
@@ -467,8 +481,6 @@ fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions)
         let s23 = s2 * c3 + c2 * s3;
         let c23 = c2 * c3 - s2 * s3;
         let (s234, c234) = (s234[b], c234[b]);
-        let s4 = s234 * c23 - c234 * s23;
-        let c4 = c234 * c23 + s234 * s23;
         let trig = Trig {
             s1,
             c1,
@@ -490,8 +502,6 @@ fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions)
         // Rejected lanes get finite atan2 inputs (no slow fallback for them).
         angle_y[ANGLE_Q2 + lane] = if ok { s2r } else { 0.0 };
         angle_x[ANGLE_Q2 + lane] = if ok { c2r } else { 1.0 };
-        angle_y[ANGLE_Q4 + lane] = if ok { s4 } else { 0.0 };
-        angle_x[ANGLE_Q4 + lane] = if ok { c4 } else { 1.0 };
     }
     if !accepted.iter().any(|&a| a) {
         return;
@@ -499,26 +509,51 @@ fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions)
 
     let mut angle = [0.0; ANGLE_LANES];
     atan2_lanes_into(&angle_y, &angle_x, &mut angle);
+    // θ6 and θ234 per wrist branch: the second one's π on from the first's, except at the
+    // wrist singularity (θ6 held at the reference; θ234 then needs its own atan2, off the
+    // hot path).
+    let mut q6 = [0.0; 4];
+    let mut q234 = [0.0; 4];
+    for i1 in 0..2 {
+        let (b, b2) = (2 * i1, 2 * i1 + 1);
+        let (first6, first234) = (angle[ANGLE_Q6 + i1], angle[ANGLE_Q234 + i1]);
+        q234[b] = first234;
+        if wrist_singular[b] {
+            q6[b] = wrap_angle(reference[5]);
+            q6[b2] = q6[b];
+            q234[b2] = atan2(s234_raw[b2], c234_raw[b2]);
+        } else {
+            // atan2 gives [−π, π]: only −π needs wrapping.
+            q6[b] = if first6 <= -PI { first6 + TAU } else { first6 };
+            q6[b2] = if first6 > 0.0 {
+                first6 - PI
+            } else {
+                first6 + PI
+            };
+            q234[b2] = first234 + PI;
+        }
+    }
+    // θ4 = θ234 − θ2 − θ3, wrapped into (−π, π], as lanes.
+    let mut q4 = [0.0; 8];
+    for (lane, q4) in q4.iter_mut().enumerate() {
+        let b = lane / 2;
+        let q3 = angle[ANGLE_Q3 + b];
+        let q3 = if lane % 2 == 0 { q3 } else { -q3 };
+        *q4 = wrap_angle_lane(q234[b] - angle[ANGLE_Q2 + lane] - q3);
+    }
     for lane in (0..8).filter(|&lane| accepted[lane]) {
         let (i1, i5, i3) = (lane / 4, (lane / 2) % 2, lane % 2);
         let branch = lane / 2;
         let q3 = angle[ANGLE_Q3 + branch];
         let q5 = angle[ANGLE_Q5 + i1];
-        let q6 = if wrist_singular[branch] {
-            wrap_angle(reference[5])
-        } else {
-            // atan2 gives [−π, π]: only −π needs wrapping.
-            let q6 = angle[ANGLE_Q6 + branch];
-            if q6 <= -PI { q6 + TAU } else { q6 }
-        };
         sols.push_unique(IkSolution {
             joints: [
                 angle[ANGLE_Q1 + i1],
                 angle[ANGLE_Q2 + lane],
                 if i3 == 0 { q3 } else { -q3 },
-                angle[ANGLE_Q4 + lane],
+                q4[lane],
                 if i5 == 0 { q5 } else { -q5 },
-                q6,
+                q6[branch],
             ],
             branch: [i1 as u8, i5 as u8, i3 as u8],
             singular: Singularity {
@@ -528,6 +563,19 @@ fn solve_flange(arm: &Arm, t: &Pose, reference: &Joints, sols: &mut IkSolutions)
             },
         });
     }
+}
+
+/// [`wrap_angle`] for |x| < 10⁶, branch-free (so lane loops vectorise): x − k·2π with the
+/// nearest integer k and 2π in two parts (k·2π's high part exact), then the ends of the
+/// interval made (−π, π].
+#[inline(always)]
+fn wrap_angle_lane(x: f64) -> f64 {
+    const TAU_HI: f64 = 4.0 * PIO2_HI;
+    const TAU_LO: f64 = 4.0 * PIO2_LO;
+    let k = (x * (1.0 / TAU) + SHIFTER) - SHIFTER;
+    let y = (x - k * TAU_HI) - k * TAU_LO;
+    let y = if y <= -PI { y + TAU } else { y };
+    if y > PI { y - TAU } else { y }
 }
 
 /// Whether the FK rotation `a` is the target's `b` within [`CHECK_ROTATION_TOLERANCE`] in

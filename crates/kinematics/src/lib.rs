@@ -39,24 +39,50 @@
 //!   reference machine) that never vectorise, and the `libm` crate is the same fdlibm code,
 //!   still one scalar call per value. The kernels are branch-free, so the `*_lanes` versions
 //!   compile to SIMD.
-//! - FK evaluates its six `sin_cos` (θ1, θ2, θ2+θ3, θ2+θ3+θ4, θ5, θ6) as one vector
-//!   computation, then the closed form (~70 flops); a TCP offset along the flange z axis is
-//!   folded into `d6`. [`Arm::link_frames`] multiplies the DH chain out for the UR α column.
-//! - IK computes each shared quantity once (θ1 pair, θ5 pair and θ6 per shoulder/wrist
-//!   branch), the four wrist branches and the eight elbow candidates as lanes with their FK
-//!   check (rotation per wrist branch, position per candidate), all angles in one batched
-//!   `atan2`, and compares solutions for duplicates only where branches can merge. On
-//!   x86-64 it runs an AVX2 build of the same code when the CPU has it (runtime detection;
-//!   the same results bit for bit, tested), the only `unsafe` in the crate.
+//! - FK evaluates its six `sin_cos` (θ5, θ6 | θ2, θ2+θ3 | θ1, θ2+θ3+θ4) as three SSE2
+//!   vectors, then the closed form (~70 flops) as pair operations on those vectors, written
+//!   in SSE2 intrinsics because LLVM's own vectorisation of the portable code spilled the
+//!   trig values and rebuilt the pairs with shuffles. Where the CPU has FMA (runtime
+//!   detection, std's cached flag: one branch per call, no measurable cost) it runs an FMA
+//!   build instead: the `sin_cos` reduction and polynomials and the closed form's sums of
+//!   products as explicit `_mm_fmadd_pd` (Rust never contracts `a·b + c`), 3-operand VEX
+//!   code. Its results differ from the other paths in the last bit (≤ 4.5·10⁻¹⁶ on the
+//!   rotation entries and positions in metres; `sin_cos` still ≤ 2 ulp; tested); nothing
+//!   relies on FK being bit-identical to the IK's internal FK check, which compares with
+//!   tolerances. The SSE2 path (x86-64 without FMA) and the portable code (other targets,
+//!   and lanes past the kernel's range on every path) give the same values bit for bit
+//!   (tested). A TCP offset along the flange z axis is folded into `d6`.
+//!   [`Arm::link_frames`] multiplies the DH chain out for the UR α column.
+//! - IK computes each shared quantity once (θ1, θ5, θ6 and θ234 per shoulder branch — the
+//!   second wrist branch's θ6 and θ234 are π on —, θ3 per wrist branch), the four wrist
+//!   branches and the eight elbow candidates as lanes with their FK check (rotation per
+//!   wrist branch, position per candidate), all angles in one batched `atan2` of 20 lanes
+//!   (five AVX2 vectors), θ4 = θ234 − θ2 − θ3, and compares solutions for duplicates only
+//!   where branches can merge. On x86-64 it runs an AVX2 build of the same code when the
+//!   CPU has it (runtime detection; the same results bit for bit, tested). That, FK's FMA
+//!   dispatch and the SSE2 intrinsics are the only `unsafe` in the crate.
 //!
-//! Per-call CPU time on the reference machine (2-core AMD EPYC 7001 "Naples" VM, thread CPU
-//! clock: `cargo run --release -p evade-kinematics --example cpu_time`, load ~5, before →
-//! after this design): TCP FK 123 → 64 ns, all link frames 283 → 98 ns, IK with all
-//! solutions 1.81 µs → 515 ns, `ik_nearest` 2.96 → 1.62 µs. The targets (TCP FK ≤ 50 ns,
-//! IK ≤ 500 ns) are not quite met on this machine. Tried and dropped: an AVX/AVX2 build of
-//! FK (slower on this CPU, which splits 256-bit operations). Left out on purpose: θ4 as
-//! θ234 − θ2 − θ3 (four fewer `atan2` lanes, but several times the rounding error of
-//! `atan2(sin θ4, cos θ4)`).
+//! Per-call CPU time on the reference machine (2-core AMD EPYC 7001 "Naples" VM, Zen 1 with
+//! FMA, thread CPU clock: `cargo build --release -p evade-kinematics --example cpu_time`,
+//! then `taskset -c 1 $CARGO_TARGET_DIR/release/examples/cpu_time fk ik_all`, best of 5; the
+//! first design → the one before the SSE2 FK and the 20-lane IK → SSE2 FK → FMA FK):
+//! TCP FK 123 → 64 → 56 → 44 ns, all link frames 283 → 94 ns, IK with all solutions
+//! 1.81 µs → 528 → 450 ns (FK's FMA step leaves both unchanged). The machine's speed drifts by some 20 % with the load on the
+//! other core: compare builds in alternating runs (the FMA step: three alternations of each
+//! build, SSE2 55.9–57.5 ns, FMA 42.9–44.0 ns with the other core busy, 56.0–56.7 against
+//! 44.0–46.0 ns on the idle machine; a build that only re-encodes the SSE2 path as 3-operand
+//! VEX code, no FMA, gave 54.3–55.3 ns, so the gain is the fused multiply–adds; dropping
+//! the runtime test changed nothing measurable; IK, whose code is unchanged, read 446–450
+//! against 450–454 ns, a code-layout effect).
+//! Both targets are met: IK ≤ 500 ns, FK ≤ 50 ns (on CPUs with FMA; the SSE2 fallback stays
+//! at ~56 ns, some 10 % over, where six
+//! `sin_cos` are ~170 vector operations, about 2/3 of FK). Tried and dropped: an AVX/AVX2
+//! build of FK (slower on this CPU, which splits 256-bit operations; a runtime-dispatched
+//! AVX build of just the SSE2 closed form gained 1–3 ns, within the noise, for another
+//! `unsafe` dispatch), LLVM-vectorised pair formulations of the closed form (no gain),
+//! other orders of the six lanes (±15 %: the order above is the fastest of five). θ4 as
+//! θ234 − θ2 − θ3 costs ~10⁻¹⁵ rad more rounding than `atan2(sin θ4, cos θ4)`, far
+//! below the FK check's tolerance.
 
 #![deny(missing_docs)]
 

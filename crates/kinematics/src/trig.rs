@@ -16,16 +16,19 @@
 //!   next to ±1, where `1 − x²` would lose half the digits; error ≤ 3 ulp. NaN outside `[-1, 1]`, like std.
 //!
 //! Every kernel is branch-free (quadrants and octants by bit masks and selects), so the
-//! `*_lanes` versions, which run one kernel over an array, compile to SIMD: FK evaluates its
-//! six `sin_cos` as one vector computation, IK its inverse functions in batches. Results are
-//! bit-for-bit the same in the scalar and the lane versions.
+//! `*_lanes` versions, which run one kernel over an array, compile to SIMD: IK evaluates its
+//! inverse functions in batches. FK uses `sin_cos_pd`, the same kernel written in SSE2
+//! intrinsics, so that its three vectors of (θ, θ') pairs stay in registers for the closed
+//! form. Results are bit-for-bit the same in the scalar, lane and SSE2 versions (tested);
+//! `sin_cos_pd_fma`, FK's kernel on CPUs with FMA, fuses the multiply–adds and so differs in
+//! the last bit, with the same ≤ 2 ulp (tested).
 
 const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
 // π/2 = PIO2_HI + PIO2_LO, PIO2_HI with 33 significant bits so that k·PIO2_HI is exact.
 #[allow(clippy::excessive_precision)]
-const PIO2_HI: f64 = 1.570_796_326_734_125_614_17;
+pub(crate) const PIO2_HI: f64 = 1.570_796_326_734_125_614_17;
 #[allow(clippy::excessive_precision)]
-const PIO2_LO: f64 = 6.077_100_506_506_192_249_32e-11;
+pub(crate) const PIO2_LO: f64 = 6.077_100_506_506_192_249_32e-11;
 
 #[allow(clippy::excessive_precision)]
 const S1: f64 = -1.666_666_666_666_663_243_48e-01;
@@ -57,7 +60,7 @@ const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 const SIN_COS_RANGE: f64 = 1.6e6;
 /// 1.5·2⁵²: adding it rounds to an integer held in the low mantissa bits (`f64::round` is a
 /// libm call on baseline x86-64).
-const SHIFTER: f64 = 6_755_399_441_055_744.0;
+pub(crate) const SHIFTER: f64 = 6_755_399_441_055_744.0;
 const SIGN_BIT: u64 = 1 << 63;
 
 /// Whether [`sin_cos_kernel`] serves `x` (false for NaN).
@@ -79,22 +82,24 @@ fn sin_cos_kernel(x: f64) -> (f64, f64) {
     // Estrin's scheme (shorter dependency chains than Horner's; the polynomial tail is
     // ≤ 0.1 of the result, so its rounding order does not show in the result's ulp).
     let z2 = z * z;
-    let ps = (S1 + z * S2) + z2 * ((S3 + z * S4) + z2 * (S5 + z * S6));
-    let pc = (C1 + z * C2) + z2 * ((C3 + z * C4) + z2 * (C5 + z * C6));
+    let z4 = z2 * z2;
+    let ps = ((S1 + z * S2) + z2 * (S3 + z * S4)) + z4 * (S5 + z * S6);
+    let pc = ((C1 + z * C2) + z2 * (C3 + z * C4)) + z4 * (C5 + z * C6);
     let s = r + r * z * ps;
-    // sin(−0) = −0 (the sum above turns it into +0).
-    let s = select(r == 0.0, r, s);
     let hz = 0.5 * z;
     let w = 1.0 - hz;
     let c = w + (((1.0 - w) - hz) + z2 * pc);
+    // sin(−0) = −0 (the sum above turns it into +0): r's sign bit, which s has anyway
+    // for r ≠ 0 (|r·z·ps| < |r|), ORed in.
+    let sb = s.to_bits() | (r.to_bits() & SIGN_BIT);
+    let cb = c.to_bits();
     // Quadrant selection by bit masks (joint angles hit every quadrant at random, and a
     // mispredicted branch costs more than the polynomial): odd quadrants swap sin and cos
-    // (cos picking up a minus), quadrants 2 and 3 negate both.
+    // (an xor with their difference), sin is negated in quadrants 2 and 3, cos in 1 and 2.
     let swap = 0u64.wrapping_sub(quadrant & 1);
-    let negate = (quadrant & 2) << 62;
-    let (sb, cb) = (s.to_bits(), c.to_bits());
-    let sin = ((cb & swap) | (sb & !swap)) ^ negate;
-    let cos = (((sb ^ SIGN_BIT) & swap) | (cb & !swap)) ^ negate;
+    let d = (sb ^ cb) & swap;
+    let sin = sb ^ d ^ ((quadrant & 2) << 62);
+    let cos = cb ^ d ^ ((quadrant.wrapping_add(1) & 2) << 62);
     (f64::from_bits(sin), f64::from_bits(cos))
 }
 
@@ -139,6 +144,140 @@ fn cold_sin_cos_fixup<const N: usize>(x: &[f64; N], sin: &mut [f64; N], cos: &mu
         if !sin_cos_in_range(x[i]) {
             (sin[i], cos[i]) = x[i].sin_cos();
         }
+    }
+}
+
+/// [`sin_cos_kernel`] on the two lanes of an SSE2 vector, written with the intrinsics (the
+/// same operations in the same order: the same values bit for bit) so that FK can keep its
+/// trig values in registers; with whether both lanes are in the kernel's range.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) fn sin_cos_pd(
+    x: std::arch::x86_64::__m128d,
+) -> (std::arch::x86_64::__m128d, std::arch::x86_64::__m128d, bool) {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this code runs on has it;
+    // the intrinsics only compute on registers (no memory access).
+    unsafe {
+        let k2 = |v: f64| _mm_set1_pd(v);
+        let shifted = _mm_add_pd(_mm_mul_pd(x, k2(FRAC_2_PI)), k2(SHIFTER));
+        let quadrant = _mm_castpd_si128(shifted);
+        let k = _mm_sub_pd(shifted, k2(SHIFTER));
+        let r = _mm_sub_pd(
+            _mm_sub_pd(x, _mm_mul_pd(k, k2(PIO2_HI))),
+            _mm_mul_pd(k, k2(PIO2_LO)),
+        );
+        let z = _mm_mul_pd(r, r);
+        let z2 = _mm_mul_pd(z, z);
+        let z4 = _mm_mul_pd(z2, z2);
+        let poly = |c: [f64; 6]| {
+            let p01 = _mm_add_pd(k2(c[0]), _mm_mul_pd(z, k2(c[1])));
+            let p23 = _mm_add_pd(k2(c[2]), _mm_mul_pd(z, k2(c[3])));
+            let p45 = _mm_add_pd(k2(c[4]), _mm_mul_pd(z, k2(c[5])));
+            _mm_add_pd(_mm_add_pd(p01, _mm_mul_pd(z2, p23)), _mm_mul_pd(z4, p45))
+        };
+        let ps = poly([S1, S2, S3, S4, S5, S6]);
+        let pc = poly([C1, C2, C3, C4, C5, C6]);
+        let s = _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, z), ps));
+        let hz = _mm_mul_pd(k2(0.5), z);
+        let w = _mm_sub_pd(k2(1.0), hz);
+        let c = _mm_add_pd(
+            w,
+            _mm_add_pd(_mm_sub_pd(_mm_sub_pd(k2(1.0), w), hz), _mm_mul_pd(z2, pc)),
+        );
+        let (sin, cos) = select_quadrant(s, c, r, quadrant);
+        (sin, cos, sin_cos_pd_in_range(x))
+    }
+}
+
+/// [`sin_cos_pd`] with fused multiply–adds: the reduction's low step, the polynomials and
+/// the final sums of the kernel each as one `vfmadd` (Rust never contracts `a·b + c` by
+/// itself). The values differ from [`sin_cos_pd`] in the last bit (the fused steps round
+/// once instead of twice); the accuracy is the same, ≤ 2 ulp (tested). Callers must check
+/// that the CPU has FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+#[inline]
+pub(crate) fn sin_cos_pd_fma(
+    x: std::arch::x86_64::__m128d,
+) -> (std::arch::x86_64::__m128d, std::arch::x86_64::__m128d, bool) {
+    use std::arch::x86_64::*;
+    let k2 = |v: f64| _mm_set1_pd(v);
+    // A fused x·(2/π) + 1.5·2⁵² may round to the other neighbour of x·(2/π) at a quadrant
+    // boundary; the reduced argument then lies a rounding error outside [−π/4, π/4], where
+    // the kernels are still accurate.
+    let shifted = _mm_fmadd_pd(x, k2(FRAC_2_PI), k2(SHIFTER));
+    let quadrant = _mm_castpd_si128(shifted);
+    let k = _mm_sub_pd(shifted, k2(SHIFTER));
+    // k·PIO2_HI is exact, so the first step is the same value as in `sin_cos_pd`.
+    let r = _mm_fnmadd_pd(k, k2(PIO2_LO), _mm_fnmadd_pd(k, k2(PIO2_HI), x));
+    let z = _mm_mul_pd(r, r);
+    let z2 = _mm_mul_pd(z, z);
+    let z4 = _mm_mul_pd(z2, z2);
+    let poly = |c: [f64; 6]| {
+        let p01 = _mm_fmadd_pd(z, k2(c[1]), k2(c[0]));
+        let p23 = _mm_fmadd_pd(z, k2(c[3]), k2(c[2]));
+        let p45 = _mm_fmadd_pd(z, k2(c[5]), k2(c[4]));
+        _mm_fmadd_pd(z4, p45, _mm_fmadd_pd(z2, p23, p01))
+    };
+    let ps = poly([S1, S2, S3, S4, S5, S6]);
+    let pc = poly([C1, C2, C3, C4, C5, C6]);
+    let s = _mm_fmadd_pd(_mm_mul_pd(r, z), ps, r);
+    let hz = _mm_mul_pd(k2(0.5), z);
+    let w = _mm_sub_pd(k2(1.0), hz);
+    let c = _mm_add_pd(
+        w,
+        _mm_fmadd_pd(z2, pc, _mm_sub_pd(_mm_sub_pd(k2(1.0), w), hz)),
+    );
+    let (sin, cos) = select_quadrant(s, c, r, quadrant);
+    (sin, cos, sin_cos_pd_in_range(x))
+}
+
+/// The quadrant selection of [`sin_cos_pd`]: sign of zero, swap and negations by masks.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn select_quadrant(
+    s: std::arch::x86_64::__m128d,
+    c: std::arch::x86_64::__m128d,
+    r: std::arch::x86_64::__m128d,
+    quadrant: std::arch::x86_64::__m128i,
+) -> (std::arch::x86_64::__m128d, std::arch::x86_64::__m128d) {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this code runs on has it;
+    // the intrinsics only compute on registers (no memory access).
+    unsafe {
+        let sign = _mm_castpd_si128(_mm_set1_pd(-0.0));
+        let sb = _mm_or_si128(
+            _mm_castpd_si128(s),
+            _mm_and_si128(_mm_castpd_si128(r), sign),
+        );
+        let cb = _mm_castpd_si128(c);
+        let one = _mm_set1_epi64x(1);
+        let two = _mm_set1_epi64x(2);
+        let swap = _mm_sub_epi64(_mm_setzero_si128(), _mm_and_si128(quadrant, one));
+        let d = _mm_and_si128(_mm_xor_si128(sb, cb), swap);
+        let sin = _mm_xor_si128(
+            _mm_xor_si128(sb, d),
+            _mm_slli_epi64::<62>(_mm_and_si128(quadrant, two)),
+        );
+        let cos = _mm_xor_si128(
+            _mm_xor_si128(cb, d),
+            _mm_slli_epi64::<62>(_mm_and_si128(_mm_add_epi64(quadrant, one), two)),
+        );
+        (_mm_castsi128_pd(sin), _mm_castsi128_pd(cos))
+    }
+}
+
+/// Whether both lanes of `x` are in the `sin_cos` kernel's range (false for NaN).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn sin_cos_pd_in_range(x: std::arch::x86_64::__m128d) -> bool {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this code runs on has it;
+    // the intrinsics only compute on registers (no memory access).
+    unsafe {
+        let abs = _mm_andnot_pd(_mm_set1_pd(-0.0), x);
+        _mm_movemask_pd(_mm_cmplt_pd(abs, _mm_set1_pd(SIN_COS_RANGE))) == 3
     }
 }
 
@@ -327,6 +466,101 @@ mod tests {
             worst = worst.max(ulps(s, es)).max(ulps(c, ec));
         }
         assert!(worst <= 2.0, "worst {worst} ulp");
+    }
+
+    /// An SSE2 `sin_cos` kernel: sines, cosines, whether both lanes are in range.
+    #[cfg(target_arch = "x86_64")]
+    type PdKernel = fn(
+        std::arch::x86_64::__m128d,
+    ) -> (std::arch::x86_64::__m128d, std::arch::x86_64::__m128d, bool);
+
+    /// `f` (one of the SSE2 kernels) on the lanes `(a, b)`: sines, cosines, in range.
+    #[cfg(target_arch = "x86_64")]
+    fn pd_lanes(f: PdKernel, a: f64, b: f64) -> ([f64; 2], [f64; 2], bool) {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of the x86-64 baseline; the stores write to local arrays.
+        unsafe {
+            let (s, c, ok) = f(_mm_setr_pd(a, b));
+            let (mut sv, mut cv) = ([0.0; 2], [0.0; 2]);
+            _mm_storeu_pd(sv.as_mut_ptr(), s);
+            _mm_storeu_pd(cv.as_mut_ptr(), c);
+            (sv, cv, ok)
+        }
+    }
+
+    /// The FMA kernel when the CPU has FMA (the tests of it are skipped where it does not).
+    #[cfg(target_arch = "x86_64")]
+    fn fma_kernel() -> Option<PdKernel> {
+        if !std::arch::is_x86_feature_detected!("fma") {
+            return None;
+        }
+        // SAFETY: the CPU has FMA (just tested).
+        Some(|x| unsafe { sin_cos_pd_fma(x) })
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sse2_kernel_is_the_scalar_function() {
+        let xs: Vec<f64> = uniform(5).take(20_000).map(|u| (u - 0.5) * 40.0).collect();
+        for pair in xs.chunks_exact(2) {
+            let (s, c, ok) = pd_lanes(sin_cos_pd, pair[0], pair[1]);
+            assert!(ok);
+            for i in 0..2 {
+                let (es, ec) = sin_cos(pair[i]);
+                assert!(same(s[i], es) && same(c[i], ec), "{}", pair[i]);
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn fma_kernel_is_accurate_to_2_ulp() {
+        let Some(kernel) = fma_kernel() else {
+            return;
+        };
+        // Relative to std's result over the joint range (|x| ≤ 4π), then out to 1e5.
+        let mut worst: f64 = 0.0;
+        let mut stream = uniform(6);
+        for i in 0..200_000 {
+            let scale = if i % 4 == 0 { 2e5 } else { 8.0 * PI };
+            let a = (stream.next().unwrap() - 0.5) * scale;
+            let b = (stream.next().unwrap() - 0.5) * scale;
+            let (s, c, ok) = pd_lanes(kernel, a, b);
+            assert!(ok, "{a} {b}");
+            for (i, x) in [a, b].into_iter().enumerate() {
+                let (es, ec) = x.sin_cos();
+                worst = worst.max(ulps(s[i], es)).max(ulps(c[i], ec));
+            }
+        }
+        assert!(worst <= 2.0, "worst {worst} ulp");
+        // Quadrant boundaries, where the fused reduction may pick the other quadrant. At the
+        // multiples of π/2 one result is next to zero, where the two-part π/2 (86 bits)
+        // limits the accuracy of both kernels to ~|x|·2⁻⁸⁰ absolute: judged so there.
+        let close = |got: f64, expected: f64, x: f64| {
+            ulps(got, expected) <= 2.0
+                || (expected.abs() < 1e-9 && (got - expected).abs() <= x.abs() * 2f64.powi(-80))
+        };
+        for k in -64..=64 {
+            let x = k as f64 * FRAC_PI_4;
+            for x in [x, x.next_up(), x.next_down()] {
+                let (s, c, _) = pd_lanes(kernel, x, -x);
+                for (i, x) in [x, -x].into_iter().enumerate() {
+                    let (es, ec) = x.sin_cos();
+                    assert!(
+                        close(s[i], es, x) && close(c[i], ec, x),
+                        "{x}: ({}, {}), std ({es}, {ec})",
+                        s[i],
+                        c[i]
+                    );
+                }
+            }
+        }
+        // Signed zeros; out-of-range lanes are flagged.
+        let (s, c, ok) = pd_lanes(kernel, 0.0, -0.0);
+        assert!(ok && same(s[0], 0.0) && same(s[1], -0.0) && c == [1.0, 1.0]);
+        for wild in [f64::NAN, f64::INFINITY, -f64::INFINITY, 1.6e6, -1e9] {
+            assert!(!pd_lanes(kernel, 1.0, wild).2 && !pd_lanes(kernel, wild, 1.0).2);
+        }
     }
 
     #[test]

@@ -19,6 +19,12 @@ fn frame(width: usize, height: usize) -> Vec<u8> {
         .collect()
 }
 
+fn depth_ramp(width: usize, height: usize) -> Vec<f32> {
+    (0..width * height)
+        .map(|i| 1.0 + (i % width) as f32 / width as f32)
+        .collect()
+}
+
 fn bench_inference(c: &mut Criterion) {
     let seg = match Segmenter::embedded() {
         Ok(s) => s,
@@ -29,15 +35,25 @@ fn bench_inference(c: &mut Criterion) {
     };
     let (w, h) = (960, 540);
     let rgb = frame(w, h);
+    let depth = depth_ramp(w, h);
     let mut group = c.benchmark_group("seg");
     group.sample_size(20);
     group.bench_function("predict_960x540", |b| {
-        b.iter(|| seg.predict(w, h, &rgb).map(|l| l.len()).unwrap_or(0))
+        b.iter(|| {
+            seg.predict_rgbd(w, h, &rgb, Some(&depth))
+                .map(|l| l.len())
+                .unwrap_or(0)
+        })
     });
     let (iw, ih) = (seg.config().input_width, seg.config().input_height);
     let small = frame(iw, ih);
+    let small_depth = depth_ramp(iw, ih);
     group.bench_function("predict_internal_resolution", |b| {
-        b.iter(|| seg.predict(iw, ih, &small).map(|l| l.len()).unwrap_or(0))
+        b.iter(|| {
+            seg.predict_rgbd(iw, ih, &small, Some(&small_depth))
+                .map(|l| l.len())
+                .unwrap_or(0)
+        })
     });
     group.finish();
 }

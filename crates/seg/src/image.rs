@@ -1,6 +1,7 @@
-//! The pixels the segmenter reads and writes: a frame directory's `color.png` and
-//! `labels.png` (the format is evade-camera's; this crate reads only these two images so that
-//! it needs nothing but `png`), and the resampling between frame and network resolution.
+//! The pixels the segmenter reads and writes: a frame directory's `color.png`, `labels.png`
+//! and, for a depth network, `depth.png` with the `depth_scale` of `camera.json` (the format
+//! is evade-camera's; this crate reads only these files, so that it needs nothing but `png`
+//! and `serde_json`), and the resampling between frame and network resolution.
 
 use std::path::Path;
 
@@ -120,6 +121,69 @@ pub fn read_labelled(frame_dir: &Path) -> Result<LabelledImage, SegError> {
     Ok(LabelledImage { rgb, labels })
 }
 
+/// Decodes a 16-bit grey PNG into its raw samples. Never panics on bad bytes.
+pub fn decode_depth_png(bytes: &[u8]) -> Result<(usize, usize, Vec<u16>), String> {
+    let decoder = png::Decoder::new(bytes);
+    let mut reader = decoder.read_info().map_err(|e| e.to_string())?;
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
+    if info.bit_depth != png::BitDepth::Sixteen || info.color_type != png::ColorType::Grayscale {
+        return Err(format!(
+            "expected a 16-bit grey depth image, found {:?} {:?}",
+            info.color_type, info.bit_depth
+        ));
+    }
+    let (w, h) = (info.width as usize, info.height as usize);
+    let data = buf[..w * h * 2]
+        .chunks_exact(2)
+        .map(|b| u16::from_be_bytes([b[0], b[1]]))
+        .collect();
+    Ok((w, h, data))
+}
+
+/// Reads `DIR/depth.png` in metres (0 = no reading), scaled by `DIR/camera.json`'s
+/// `depth_scale`, and checks that it lies on the colour image's `width × height` grid: a
+/// frame from a separate depth sensor (`depth_sensor` in `camera.json`) must be registered
+/// first.
+pub fn read_depth(frame_dir: &Path, width: usize, height: usize) -> Result<Vec<f32>, SegError> {
+    let cam_path = frame_dir.join("camera.json");
+    let camera: serde_json::Value =
+        serde_json::from_slice(&read(&cam_path)?).map_err(|e| SegError::BadImage {
+            path: cam_path.clone(),
+            reason: e.to_string(),
+        })?;
+    if camera.get("depth_sensor").is_some_and(|v| !v.is_null()) {
+        return Err(SegError::BadImage {
+            path: cam_path,
+            reason: "the depth image is on a separate sensor's grid; the depth segmenter needs \
+                     depth registered to the colour image"
+                .into(),
+        });
+    }
+    let scale = match camera.get("depth_scale") {
+        None => 0.001,
+        Some(v) => v
+            .as_f64()
+            .filter(|s| s.is_finite() && *s > 0.0)
+            .ok_or_else(|| SegError::BadImage {
+                path: cam_path.clone(),
+                reason: format!("depth_scale {v}: expected a positive number"),
+            })?,
+    };
+    let path = frame_dir.join("depth.png");
+    let (w, h, raw) = decode_depth_png(&read(&path)?).map_err(|reason| SegError::BadImage {
+        path: path.clone(),
+        reason,
+    })?;
+    if (w, h) != (width, height) {
+        return Err(SegError::BadImage {
+            path,
+            reason: format!("depth is {w}×{h} but color.png is {width}×{height}"),
+        });
+    }
+    Ok(raw.iter().map(|&d| (f64::from(d) * scale) as f32).collect())
+}
+
 /// Writes class ids as `path` (8-bit grey PNG), through a temporary file and a rename.
 pub fn write_labels(
     path: &Path,
@@ -207,6 +271,48 @@ fn area_taps(n_in: usize, n_out: usize) -> Vec<Vec<(usize, f32)>> {
         .collect()
 }
 
+/// Area-average resize of depths (metres) over the valid readings only (`> 0`, finite); a
+/// cell without any valid reading is 0.
+pub fn resize_depth_area(
+    src: &[f32],
+    src_width: usize,
+    src_height: usize,
+    width: usize,
+    height: usize,
+) -> Vec<f32> {
+    let xs = area_taps(src_width, width);
+    let ys = area_taps(src_height, height);
+    let valid = |d: f32| d > 0.0 && d.is_finite();
+    // Horizontal pass: weighted sums and weights of valid readings, then vertical.
+    let mut sum = vec![0f32; src_height * width];
+    let mut wsum = vec![0f32; src_height * width];
+    for y in 0..src_height {
+        let row = &src[y * src_width..(y + 1) * src_width];
+        for (ox, taps) in xs.iter().enumerate() {
+            for &(ix, wgt) in taps {
+                if valid(row[ix]) {
+                    sum[y * width + ox] += wgt * row[ix];
+                    wsum[y * width + ox] += wgt;
+                }
+            }
+        }
+    }
+    let mut out = vec![0f32; width * height];
+    for (oy, taps) in ys.iter().enumerate() {
+        for ox in 0..width {
+            let (mut s, mut w) = (0f32, 0f32);
+            for &(iy, wgt) in taps {
+                s += wgt * sum[iy * width + ox];
+                w += wgt * wsum[iy * width + ox];
+            }
+            if w > 1e-6 {
+                out[oy * width + ox] = s / w;
+            }
+        }
+    }
+    out
+}
+
 /// Nearest-neighbour resize of class ids (the source pixel under each output pixel's centre).
 pub fn resize_labels_nearest(
     src: &[u8],
@@ -247,6 +353,35 @@ mod tests {
         let taps = area_taps(3, 2);
         let sums: Vec<f32> = taps.iter().map(|t| t.iter().map(|p| p.1).sum()).collect();
         assert!(sums.iter().all(|s| (s - 1.0).abs() < 1e-6), "{sums:?}");
+    }
+
+    #[test]
+    fn depth_resize_averages_valid_readings_only() {
+        // 4×2 → 2×1: left cell has readings 1, 2 and two holes; right cell is all holes.
+        let src = [1.0, 0.0, 0.0, f32::NAN, 2.0, 0.0, 0.0, 0.0];
+        assert_eq!(resize_depth_area(&src, 4, 2, 2, 1), vec![1.5, 0.0]);
+        let flat = vec![0.8f32; 12];
+        assert!(
+            resize_depth_area(&flat, 4, 3, 3, 2)
+                .iter()
+                .all(|d| (d - 0.8).abs() < 1e-6)
+        );
+    }
+
+    #[test]
+    fn depth_png_decodes_big_endian_and_rejects_8_bit() {
+        let mut bytes = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut bytes, 2, 1);
+            enc.set_color(png::ColorType::Grayscale);
+            enc.set_depth(png::BitDepth::Sixteen);
+            let mut w = enc.write_header().unwrap();
+            w.write_image_data(&[0x03, 0xe8, 0x00, 0x00]).unwrap();
+        }
+        assert_eq!(decode_depth_png(&bytes).unwrap(), (2, 1, vec![1000, 0]));
+        let labels = encode_labels_png(2, 1, &[1, 2]).unwrap();
+        assert!(decode_depth_png(&labels).is_err());
+        assert!(decode_depth_png(&bytes[..bytes.len() / 2]).is_err());
     }
 
     #[test]

@@ -6,11 +6,18 @@
 //! 2 obj2, 3 robot base, 4 robot, 5 table, 6 wall, 7 unknown object); the vision crate turns
 //! those labels plus depth into obstacles.
 //!
-//! What it is not: it knows nothing of depth, point clouds or the robot; it reads only a frame
-//! directory's `color.png` / `labels.png` (the format belongs to evade-camera) and writes a
-//! `labels.png`. It is the only crate of the workspace that depends on candle.
+//! The shipped network reads depth as a fourth input channel (RGB-D; the seed's network read
+//! colour only): in the simulated cell the robot's light-grey links stand in front of a
+//! light-grey wall, and only depth tells them apart. [`model::ModelConfig::depth`] selects
+//! it; an RGB-only network is still supported (`evade seg train --rgb-only`).
 //!
-//! Main types: [`Segmenter`] (load weights, `predict(width, height, rgb) -> labels`),
+//! What it is not: it knows nothing of point clouds, cameras or the robot; it reads only a
+//! frame directory's `color.png`, `depth.png` (registered to the colour image) and
+//! `labels.png` (the format belongs to evade-camera) and writes a `labels.png`. It is the
+//! only crate of the workspace that depends on candle.
+//!
+//! Main types: [`Segmenter`] (load weights, `predict_rgbd(width, height, rgb, depth) ->
+//! labels`), [`Upsampling`] (from the stride-4 scores to pixels),
 //! [`model::DeepLabV3Plus`] (the network, one file read top to bottom),
 //! [`train::Trainer`] / [`train::run`] (the seed's SGD recipe with checkpoints and resume),
 //! [`eval::Confusion`] (recall, IoU and the row-normalised confusion matrix of the seed's
@@ -18,9 +25,11 @@
 //!
 //! The key design decision is size: a full-width DeepLab v3+ at 960×540 costs tens of GFLOPs
 //! per frame, far beyond the 250 ms budget on two cores. The network runs at a width multiplier
-//! of 0.25 on a 320×176 internal image (height a multiple of 16) (frames are area-resized down; the stride-4 logits are
-//! upsampled bilinearly straight to the frame's size and arg-maxed there), and BatchNorm is
-//! folded into the convolutions at export, so the shipped weights are a few hundred kB of f16
+//! of 0.25 on a 320×176 internal image (height a multiple of 16; frames are area-resized down),
+//! and the stride-4 scores are brought straight to the frame's size by colour- and
+//! depth-guided joint bilateral upsampling ([`upsample`]: the full-resolution image decides
+//! where a boundary runs between two cells, which a quarter-resolution network cannot), and
+//! BatchNorm is folded into the convolutions at export, so the shipped weights are 2 MB of f16
 //! and inference is a handful of convolutions. Why hand-written rather than a crate: there is
 //! no DeepLab in candle-transformers, and the network is ~300 lines. Convolutions go through
 //! [`conv`] (im2col + one matrix product, hand-written col2im backward) because candle's own
@@ -40,9 +49,11 @@ pub mod image;
 pub mod model;
 pub mod segmenter;
 pub mod train;
+pub mod upsample;
 pub mod weights;
 
 pub use segmenter::Segmenter;
+pub use upsample::Upsampling;
 
 use std::path::PathBuf;
 

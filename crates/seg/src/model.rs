@@ -43,6 +43,10 @@ pub struct ModelConfig {
     pub input_height: usize,
     /// Dilation rates of the three atrous 3×3 ASPP branches.
     pub atrous_rates: [usize; 3],
+    /// A fourth input channel: the depth registered to the colour image. The simulated
+    /// robot's light-grey links in front of the light-grey wall differ in depth, not colour.
+    #[serde(default)]
+    pub depth: bool,
 }
 
 impl ModelConfig {
@@ -57,7 +61,13 @@ impl ModelConfig {
             input_width: 320,
             input_height: 176,
             atrous_rates: [2, 4, 6],
+            depth: true,
         }
+    }
+
+    /// Input channels: RGB, and depth when [`ModelConfig::depth`].
+    pub fn input_channels(&self) -> usize {
+        3 + usize::from(self.depth)
     }
 
     /// A channel count of the full-width network scaled by the width multiplier
@@ -71,6 +81,11 @@ impl ModelConfig {
 /// Per-channel mean and standard deviation used to normalise 0..1 RGB input (ImageNet's).
 const RGB_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
 const RGB_STD: [f32; 3] = [0.229, 0.224, 0.225];
+/// Depth (metres) is normalised as `(d − DEPTH_MEAN) / DEPTH_STD`, a missing reading as 0
+/// (the mean): about the range of a table-top cell seen from 1–2 m.
+pub const DEPTH_MEAN: f32 = 1.6;
+/// See [`DEPTH_MEAN`].
+pub const DEPTH_STD: f32 = 0.5;
 const BN_EPS: f64 = 1e-5;
 
 // ---------------------------------------------------------------------------------------------
@@ -290,7 +305,7 @@ impl Encoder {
 
 fn encoder(cfg: &ModelConfig, vb: VarBuilder) -> Result<Encoder> {
     let c = [64, 128, 256, 512].map(|n| cfg.channels(n));
-    let stem = conv_bn(3, c[0], 7, 2, 1, vb.pp("stem"))?;
+    let stem = conv_bn(cfg.input_channels(), c[0], 7, 2, 1, vb.pp("stem"))?;
     let layers = [
         stage(c[0], c[0], 1, 1, vb.pp("layer1"))?,
         stage(c[0], c[1], 2, 1, vb.pp("layer2"))?,
@@ -424,7 +439,7 @@ impl DeepLabV3Plus {
     }
 
     /// Class logits at output stride 4 (`B×classes×⌈H/4⌉×⌈W/4⌉`) of normalised input
-    /// (`B×3×H×W`, see [`DeepLabV3Plus::normalise`]). `train` selects batch statistics.
+    /// (`B×C×H×W`, see [`DeepLabV3Plus::normalise`]). `train` selects batch statistics.
     pub fn logits_stride4(&self, xs: &Tensor, train: bool) -> Result<Tensor> {
         let (low, high) = self.encoder.forward_t(xs, train)?;
         let high = self.aspp.forward_t(&high, train)?;
@@ -447,6 +462,25 @@ impl DeepLabV3Plus {
         let mean = Tensor::new(&RGB_MEAN, dev)?.reshape((1, 3, 1, 1))?;
         let std = Tensor::new(&RGB_STD, dev)?.reshape((1, 3, 1, 1))?;
         ((xs / 255.0)?.broadcast_sub(&mean)?).broadcast_div(&std)
+    }
+
+    /// RGB as [`DeepLabV3Plus::normalise`] plus, for a depth network, the depth channel
+    /// (`depth`: `B·H·W` metres, row-major, `≤ 0` or non-finite = no reading) → `B×4×H×W`.
+    pub fn normalise_rgbd(rgb: &Tensor, depth: &[f32]) -> Result<Tensor> {
+        let (b, h, w, _) = rgb.dims4()?;
+        let rgb = Self::normalise(rgb)?;
+        let d: Vec<f32> = depth
+            .iter()
+            .map(|&d| {
+                if d > 0.0 && d.is_finite() {
+                    (d - DEPTH_MEAN) / DEPTH_STD
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let d = Tensor::from_vec(d, (b, 1, h, w), rgb.device())?;
+        Tensor::cat(&[&rgb, &d], 1)
     }
 }
 

@@ -6,8 +6,9 @@ use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
 
 use crate::SegError;
-use crate::image::{Rgb, resize_rgb_area};
-use crate::model::{DeepLabV3Plus, ModelConfig, interpolation_taps};
+use crate::image::{Rgb, resize_depth_area, resize_rgb_area};
+use crate::model::{DeepLabV3Plus, ModelConfig};
+use crate::upsample::{CellScores, Guide, Upsampling, bilinear_argmax, joint_bilateral_argmax};
 use crate::weights::{self, WeightFile};
 
 /// The shipped weights (BatchNorm folded, `f16`), compiled into the library.
@@ -17,6 +18,7 @@ pub const EMBEDDED_WEIGHTS: &[u8] = include_bytes!("../weights/deeplab_r18.safet
 #[derive(Debug, Clone)]
 pub struct Segmenter {
     model: DeepLabV3Plus,
+    upsampling: Upsampling,
 }
 
 impl Segmenter {
@@ -42,12 +44,26 @@ impl Segmenter {
             what: what.to_string(),
             reason: e.to_string(),
         })?;
-        Ok(Self { model })
+        Ok(Self::from_model(model))
     }
 
     /// Wraps an already built network (e.g. the one being trained).
     pub fn from_model(model: DeepLabV3Plus) -> Self {
-        Self { model }
+        Self {
+            model,
+            upsampling: Upsampling::default(),
+        }
+    }
+
+    /// The same network with another way from stride-4 scores to full-resolution labels.
+    pub fn with_upsampling(mut self, upsampling: Upsampling) -> Self {
+        self.upsampling = upsampling;
+        self
+    }
+
+    /// How stride-4 scores become full-resolution labels.
+    pub fn upsampling(&self) -> Upsampling {
+        self.upsampling
     }
 
     /// The network's configuration (classes, internal resolution, width).
@@ -57,9 +73,29 @@ impl Segmenter {
 
     /// The class id of every pixel of an interleaved 8-bit RGB image (`3 * width * height`
     /// bytes), at full resolution, row-major. The image is area-resized to the internal
-    /// resolution, the stride-4 logits are upsampled bilinearly straight to `width × height`
-    /// and the arg-max taken per pixel.
+    /// resolution, and the stride-4 scores are brought straight to `width × height` by the
+    /// segmenter's [`Upsampling`] (by default guided by the full-resolution colours).
+    ///
+    /// A depth network ([`ModelConfig::depth`]) needs [`Segmenter::predict_rgbd`].
     pub fn predict(&self, width: usize, height: usize, rgb: &[u8]) -> Result<Vec<u8>, SegError> {
+        self.predict_rgbd(width, height, rgb, None)
+    }
+
+    /// Whether the network reads depth besides colour.
+    pub fn needs_depth(&self) -> bool {
+        self.config().depth
+    }
+
+    /// As [`Segmenter::predict`], with the depth registered to the colour image (`width ×
+    /// height` metres, row-major, `≤ 0` or non-finite = no reading): the input of a depth
+    /// network, and for any network part of the guide of the joint bilateral upsampling.
+    pub fn predict_rgbd(
+        &self,
+        width: usize,
+        height: usize,
+        rgb: &[u8],
+        depth: Option<&[f32]>,
+    ) -> Result<Vec<u8>, SegError> {
         if width == 0 || height == 0 || rgb.len() != 3 * width * height {
             return Err(SegError::BadInput(format!(
                 "an RGB image of {width}×{height} needs {} bytes, got {}",
@@ -67,81 +103,72 @@ impl Segmenter {
                 rgb.len()
             )));
         }
-        let logits = self.logits_stride4(width, height, rgb)?;
-        Ok(upsample_argmax(&logits, width, height)?)
-    }
-
-    /// Stride-4 logits (`classes × h4 × w4`) of an RGB image, computed at the internal size.
-    fn logits_stride4(&self, width: usize, height: usize, rgb: &[u8]) -> Result<Tensor, SegError> {
-        let cfg = self.config();
-        let (iw, ih) = (cfg.input_width, cfg.input_height);
+        if let Some(d) = depth
+            && d.len() != width * height
+        {
+            return Err(SegError::BadInput(format!(
+                "a depth image of {width}×{height} needs {} values, got {}",
+                width * height,
+                d.len()
+            )));
+        }
+        if self.needs_depth() && depth.is_none() {
+            return Err(SegError::BadInput(
+                "this segmentation network reads depth as well as colour; none was given".into(),
+            ));
+        }
         let src = Rgb {
             width,
             height,
             data: rgb.to_vec(),
         };
-        let small = if (width, height) == (iw, ih) {
-            src
+        let logits = self.logits_stride4(&src, depth.filter(|_| self.needs_depth()))?;
+        let (classes, h, w) = logits.dims3()?;
+        // Channel-last copy so that one cell's class scores are contiguous.
+        let data: Vec<f32> = logits.permute((1, 2, 0))?.flatten_all()?.to_vec1()?;
+        let cells = CellScores {
+            width: w,
+            height: h,
+            classes,
+            data: &data,
+        };
+        Ok(match self.upsampling {
+            Upsampling::Bilinear => bilinear_argmax(&cells, width, height),
+            Upsampling::JointBilateral {
+                sigma_cells,
+                sigma_colour,
+                sigma_depth,
+            } => {
+                let image_cells = resize_rgb_area(&src, w, h);
+                let depth_cells = depth.map(|d| resize_depth_area(d, width, height, w, h));
+                let guide = Guide {
+                    image: &src,
+                    image_cells: &image_cells,
+                    depth: depth.zip(depth_cells.as_deref()),
+                };
+                joint_bilateral_argmax(&cells, &guide, sigma_cells, sigma_colour, sigma_depth)
+            }
+        })
+    }
+
+    /// Stride-4 logits (`classes × h4 × w4`) of an RGB image, computed at the internal size.
+    fn logits_stride4(&self, src: &Rgb, depth: Option<&[f32]>) -> Result<Tensor, SegError> {
+        let cfg = self.config();
+        let (iw, ih) = (cfg.input_width, cfg.input_height);
+        let small = if (src.width, src.height) == (iw, ih) {
+            src.clone()
         } else {
-            resize_rgb_area(&src, iw, ih)
+            resize_rgb_area(src, iw, ih)
         };
         let xs = Tensor::from_vec(small.data, (1, ih, iw, 3), &Device::Cpu)?;
-        let xs = DeepLabV3Plus::normalise(&xs)?;
+        let xs = match depth {
+            None => DeepLabV3Plus::normalise(&xs)?,
+            Some(d) => {
+                let d = resize_depth_area(d, src.width, src.height, iw, ih);
+                DeepLabV3Plus::normalise_rgbd(&xs, &d)?
+            }
+        };
         let logits = self.model.logits_stride4(&xs, false)?;
         Ok(logits.squeeze(0)?)
-    }
-}
-
-/// Bilinear upsampling of `classes × h × w` logits to `width × height` fused with the arg-max
-/// over classes, so the full-resolution logits are never materialised.
-fn upsample_argmax(logits: &Tensor, width: usize, height: usize) -> candle_core::Result<Vec<u8>> {
-    let (classes, h, w) = logits.dims3()?;
-    // Channel-last copy so that one source pixel's class scores are contiguous.
-    let data: Vec<f32> = logits.permute((1, 2, 0))?.flatten_all()?.to_vec1()?;
-    let xs: Vec<(usize, usize, f32)> = (0..width)
-        .map(|x| {
-            let (a, b, t) = interpolation_taps(x, w as f64 / width as f64, w);
-            (a, b, t as f32)
-        })
-        .collect();
-    let mut out = vec![0u8; width * height];
-    let mut row_a = vec![0f32; w * classes];
-    for (y, out_row) in out.chunks_exact_mut(width).enumerate() {
-        let (y0, y1, ty) = interpolation_taps(y, h as f64 / height as f64, h);
-        let ty = ty as f32;
-        // Vertically interpolated source row, all classes.
-        for (i, v) in row_a.iter_mut().enumerate() {
-            *v = data[y0 * w * classes + i] * (1.0 - ty) + data[y1 * w * classes + i] * ty;
-        }
-        for (o, &(x0, x1, tx)) in out_row.iter_mut().zip(&xs) {
-            let (p0, p1) = (
-                &row_a[x0 * classes..][..classes],
-                &row_a[x1 * classes..][..classes],
-            );
-            let mut best = (0usize, f32::NEG_INFINITY);
-            for (c, (&a, &b)) in p0.iter().zip(p1).enumerate() {
-                let v = a * (1.0 - tx) + b * tx;
-                if v > best.1 {
-                    best = (c, v);
-                }
-            }
-            *o = best.0 as u8;
-        }
-    }
-    Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn upsample_argmax_follows_the_larger_logit() {
-        // Two classes on a 1×2 grid: class 0 wins on the left, class 1 on the right.
-        let logits = Tensor::from_vec(vec![1f32, -1., -1., 1.], (2, 1, 2), &Device::Cpu).unwrap();
-        let out = upsample_argmax(&logits, 8, 3).unwrap();
-        for row in out.chunks(8) {
-            assert_eq!(row, &[0, 0, 0, 0, 1, 1, 1, 1]);
-        }
     }
 }

@@ -7,6 +7,10 @@
 //! mini-batch 8, 30 epochs, a seeded 60/20/20 train/validation/test split, and a
 //! cross-entropy weighted by median-frequency balancing (Eigen & Fergus, 2015):
 //! `w_c = median_k f_k / f_c`, `f_c` = pixels of class `c` / pixels of the images containing it.
+//! With classes as rare as the robot base (0.1 % of the pixels) those weights make the network
+//! paint the rare classes over their neighbours; [`ClassWeighting::SqrtMedianFrequency`]
+//! (what the shipped weights were fine-tuned with) softens them. [`Trainer::init_from`]
+//! starts such a fine-tuning run from a checkpoint's network.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -20,7 +24,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::SegError;
 use crate::eval::Confusion;
-use crate::image::{read_labelled, resize_labels_nearest, resize_rgb_area};
+use crate::image::{
+    read_depth, read_labelled, resize_depth_area, resize_labels_nearest, resize_rgb_area,
+};
 use crate::model::{DeepLabV3Plus, ModelConfig, fold_batch_norms};
 use crate::weights::{self, PROGRESS_KEY};
 
@@ -50,6 +56,49 @@ pub struct TrainOptions {
     /// makes a step four times cheaper. `None` trains on whole images.
     #[serde(default)]
     pub crop: Option<(usize, usize)>,
+    /// How the cross-entropy weights the classes.
+    #[serde(default)]
+    pub class_weights: ClassWeighting,
+}
+
+/// Class weighting of the training loss.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClassWeighting {
+    /// Median-frequency balancing, `w_c = median_k f_k / f_c` (the seed's recipe).
+    #[default]
+    MedianFrequency,
+    /// The square root of median-frequency weights: rare classes still count more, but a
+    /// class 90× rarer than the median no longer outweighs its neighbours 90 to 1, which makes
+    /// the network paint rare classes over their boundaries (low precision).
+    SqrtMedianFrequency,
+    /// Every pixel counts the same.
+    Uniform,
+}
+
+impl ClassWeighting {
+    /// Parses `median`, `sqrt` or `uniform`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "median" => Some(Self::MedianFrequency),
+            "sqrt" => Some(Self::SqrtMedianFrequency),
+            "uniform" => Some(Self::Uniform),
+            _ => None,
+        }
+    }
+
+    /// The weights for a training set: classes absent from it get weight 0.
+    pub fn weights(self, samples: &[Sample], classes: usize) -> Vec<f32> {
+        let median = median_frequency_weights(samples, classes);
+        match self {
+            Self::MedianFrequency => median,
+            Self::SqrtMedianFrequency => median.iter().map(|w| w.sqrt()).collect(),
+            Self::Uniform => median
+                .iter()
+                .map(|&w| if w > 0.0 { 1.0 } else { 0.0 })
+                .collect(),
+        }
+    }
 }
 
 impl Default for TrainOptions {
@@ -65,6 +114,7 @@ impl Default for TrainOptions {
             seed: 1,
             augment: true,
             crop: None,
+            class_weights: ClassWeighting::MedianFrequency,
         }
     }
 }
@@ -84,7 +134,21 @@ pub struct Sample {
     pub frame_dir: PathBuf,
     /// `input_height × input_width × 3` RGB bytes.
     pub rgb: Vec<u8>,
+    /// `input_height × input_width` depths in metres (0 = no reading); empty for an RGB
+    /// network.
+    pub depth: Vec<f32>,
     /// `input_height × input_width` class ids.
+    pub labels: Vec<u8>,
+}
+
+/// One training input after cropping and augmentation (a [`Sample`]'s layout, crop size).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Crop {
+    /// Interleaved RGB bytes.
+    pub rgb: Vec<u8>,
+    /// Depths in metres; empty for an RGB network.
+    pub depth: Vec<f32>,
+    /// Class ids.
     pub labels: Vec<u8>,
 }
 
@@ -157,6 +221,12 @@ pub fn load_samples(frames: &[PathBuf], config: &ModelConfig) -> Result<Vec<Samp
             let (w, h) = (config.input_width, config.input_height);
             let rgb = resize_rgb_area(&img.rgb, w, h).data;
             let labels = resize_labels_nearest(&img.labels, img.rgb.width, img.rgb.height, w, h);
+            let depth = if config.depth {
+                let d = read_depth(dir, img.rgb.width, img.rgb.height)?;
+                resize_depth_area(&d, img.rgb.width, img.rgb.height, w, h)
+            } else {
+                Vec::new()
+            };
             if let Some(&bad) = labels.iter().find(|&&l| l as usize >= config.classes) {
                 return Err(SegError::BadInput(format!(
                     "{}: label id {bad} outside 0..{}",
@@ -167,6 +237,7 @@ pub fn load_samples(frames: &[PathBuf], config: &ModelConfig) -> Result<Vec<Samp
             Ok(Sample {
                 frame_dir: dir.clone(),
                 rgb,
+                depth,
                 labels,
             })
         })
@@ -211,7 +282,7 @@ pub fn median_frequency_weights(samples: &[Sample], classes: usize) -> Vec<f32> 
 /// Colour jitter (brightness, contrast, saturation, per-channel gain, all within ±20 % or
 /// less; no hue rotation, which would turn the orange cylinder red) and a horizontal flip
 /// with probability ½, applied to a copy of `s`.
-pub fn augment(s: &Sample, width: usize, height: usize, rng: &mut StdRng) -> (Vec<u8>, Vec<u8>) {
+pub fn augment(s: &Sample, width: usize, height: usize, rng: &mut StdRng) -> Crop {
     augment_crop(s, width, height, (width, height), rng)
 }
 
@@ -222,7 +293,7 @@ pub fn augment_crop(
     height: usize,
     crop: (usize, usize),
     rng: &mut StdRng,
-) -> (Vec<u8>, Vec<u8>) {
+) -> Crop {
     let (cw, ch) = (crop.0.min(width), crop.1.min(height));
     let x0 = rng.random_range(0..=width - cw);
     let y0 = rng.random_range(0..=height - ch);
@@ -235,12 +306,16 @@ pub fn augment_crop(
     let n = cw * ch;
     let mut rgb = vec![0u8; 3 * n];
     let mut labels = vec![0u8; n];
+    let mut depth = vec![0f32; if s.depth.is_empty() { 0 } else { n }];
     for y in 0..ch {
         for x in 0..cw {
             let sx = x0 + if flip { cw - 1 - x } else { x };
             let src = (y0 + y) * width + sx;
             let dst = y * cw + x;
             labels[dst] = s.labels[src];
+            if let Some(d) = depth.get_mut(dst) {
+                *d = s.depth[src];
+            }
             let p = &s.rgb[3 * src..3 * src + 3];
             let grey = 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]);
             for ((out, &v), g) in rgb[3 * dst..3 * dst + 3].iter_mut().zip(p).zip(gain) {
@@ -251,7 +326,7 @@ pub fn augment_crop(
             }
         }
     }
-    (rgb, labels)
+    Crop { rgb, depth, labels }
 }
 
 /// The `size` window at `(x0, y0)` of `s` (`width` wide), unaltered.
@@ -260,14 +335,18 @@ fn crop_plain(
     width: usize,
     (x0, y0): (usize, usize),
     (cw, ch): (usize, usize),
-) -> (Vec<u8>, Vec<u8>) {
+) -> Crop {
     let mut rgb = Vec::with_capacity(3 * cw * ch);
+    let mut depth = Vec::with_capacity(if s.depth.is_empty() { 0 } else { cw * ch });
     let mut labels = Vec::with_capacity(cw * ch);
     for y in y0..y0 + ch {
         rgb.extend_from_slice(&s.rgb[3 * (y * width + x0)..3 * (y * width + x0 + cw)]);
+        if !s.depth.is_empty() {
+            depth.extend_from_slice(&s.depth[y * width + x0..y * width + x0 + cw]);
+        }
         labels.extend_from_slice(&s.labels[y * width + x0..y * width + x0 + cw]);
     }
-    (rgb, labels)
+    Crop { rgb, depth, labels }
 }
 
 /// Progress of a run, stored in each checkpoint.
@@ -321,41 +400,13 @@ impl Trainer {
     /// may extend the run, the rest of the options come from the checkpoint.
     pub fn resume(path: &Path, epochs: Option<usize>) -> Result<Self, SegError> {
         let file = weights::read(path)?;
-        let bad = |reason: String| SegError::BadWeights {
-            what: path.display().to_string(),
-            reason,
-        };
-        let progress: Progress = file
-            .metadata
-            .get(PROGRESS_KEY)
-            .ok_or_else(|| bad("not a training checkpoint (no progress metadata)".into()))
-            .and_then(|j| serde_json::from_str(j).map_err(|e| bad(e.to_string())))?;
+        let progress = checkpoint_progress(path, &file)?;
         let mut options = progress.options.clone();
         if let Some(e) = epochs {
             options.epochs = e;
         }
         let mut trainer = Self::new(&file.config, &options)?;
-        {
-            let vars = trainer
-                .varmap
-                .data()
-                .lock()
-                .map_err(|_| bad("poisoned".into()))?;
-            for (name, var) in vars.iter() {
-                let t = file
-                    .tensors
-                    .get(name)
-                    .ok_or_else(|| bad(format!("missing tensor `{name}`")))?;
-                if t.dims() != var.dims() {
-                    return Err(bad(format!(
-                        "tensor `{name}` is {:?}, the model needs {:?}",
-                        t.dims(),
-                        var.dims()
-                    )));
-                }
-                var.set(t)?;
-            }
-        }
+        trainer.load_vars(path, &file)?;
         for (name, t) in &file.tensors {
             if let Some(var_name) = name.strip_prefix("momentum.") {
                 trainer.momentum.insert(var_name.to_string(), t.clone());
@@ -366,6 +417,72 @@ impl Trainer {
             ..progress
         };
         Ok(trainer)
+    }
+
+    /// Starts a new run (fresh schedule, momentum and progress, these `options`) from the
+    /// network of a checkpoint: fine-tuning, e.g. with other class weights, a lower rate or
+    /// (the network is fully convolutional) another internal `input` size, or with a depth
+    /// channel added to an RGB network (`depth`: its stem weights for depth start at zero, so
+    /// the widened network starts out computing exactly what the RGB one did). The network's
+    /// shape otherwise (width, classes, atrous rates) is the checkpoint's.
+    pub fn init_from(
+        path: &Path,
+        input: (usize, usize),
+        depth: bool,
+        options: &TrainOptions,
+    ) -> Result<Self, SegError> {
+        let file = weights::read(path)?;
+        checkpoint_progress(path, &file)?;
+        if file.config.depth && !depth {
+            return Err(SegError::BadWeights {
+                what: path.display().to_string(),
+                reason: "a depth network cannot be fine-tuned without depth".into(),
+            });
+        }
+        let config = ModelConfig {
+            input_width: input.0,
+            input_height: input.1,
+            depth,
+            ..file.config.clone()
+        };
+        let mut trainer = Self::new(&config, options)?;
+        trainer.load_vars(path, &file)?;
+        Ok(trainer)
+    }
+
+    /// Sets every variable from a checkpoint's tensors (same names and shapes).
+    fn load_vars(&mut self, path: &Path, file: &weights::WeightFile) -> Result<(), SegError> {
+        let bad = |reason: String| SegError::BadWeights {
+            what: path.display().to_string(),
+            reason,
+        };
+        let vars = self
+            .varmap
+            .data()
+            .lock()
+            .map_err(|_| bad("poisoned".into()))?;
+        for (name, var) in vars.iter() {
+            let mut t = file
+                .tensors
+                .get(name)
+                .ok_or_else(|| bad(format!("missing tensor `{name}`")))?
+                .clone();
+            if name == STEM_WEIGHT && self.config.depth && !file.config.depth {
+                // RGB stem → RGB-D stem: the depth input's weights start at zero.
+                let (o, _, kh, kw) = t.dims4()?;
+                let zeros = Tensor::zeros((o, 1, kh, kw), t.dtype(), t.device())?;
+                t = Tensor::cat(&[&t, &zeros], 1)?;
+            }
+            if t.dims() != var.dims() {
+                return Err(bad(format!(
+                    "tensor `{name}` is {:?}, the model needs {:?}",
+                    t.dims(),
+                    var.dims()
+                )));
+            }
+            var.set(&t)?;
+        }
+        Ok(())
     }
 
     /// The network being trained.
@@ -397,23 +514,44 @@ impl Trainer {
     /// Builds a batch tensor pair (normalised input, weighted one-hot target).
     fn batch_tensors(
         &self,
-        batch: &[(Vec<u8>, Vec<u8>)],
+        batch: &[Crop],
         (w, h): (usize, usize),
         class_weights: &[f32],
     ) -> Result<(Tensor, Tensor), SegError> {
         let k = self.config.classes;
         let b = batch.len();
-        let rgb: Vec<u8> = batch.iter().flat_map(|(r, _)| r.iter().copied()).collect();
-        let xs = Tensor::from_vec(rgb, (b, h, w, 3), &Device::Cpu)?;
-        let xs = DeepLabV3Plus::normalise(&xs)?;
+        let rgb: Vec<u8> = batch.iter().flat_map(|c| c.rgb.iter().copied()).collect();
+        let depth: Vec<f32> = batch.iter().flat_map(|c| c.depth.iter().copied()).collect();
+        let xs = self.input(rgb, &depth, (b, h, w))?;
         let mut target = vec![0f32; b * k * h * w];
-        for (i, (_, labels)) in batch.iter().enumerate() {
-            for (p, &l) in labels.iter().enumerate() {
+        for (i, c) in batch.iter().enumerate() {
+            for (p, &l) in c.labels.iter().enumerate() {
                 target[(i * k + l as usize) * h * w + p] = class_weights[l as usize];
             }
         }
         let target = Tensor::from_vec(target, (b, k, h, w), &Device::Cpu)?;
         Ok((xs, target))
+    }
+
+    /// Normalised network input of `b` images of `h × w` (RGB bytes, depths for a depth
+    /// network).
+    fn input(
+        &self,
+        rgb: Vec<u8>,
+        depth: &[f32],
+        (b, h, w): (usize, usize, usize),
+    ) -> Result<Tensor, SegError> {
+        let xs = Tensor::from_vec(rgb, (b, h, w, 3), &Device::Cpu)?;
+        if !self.config.depth {
+            return Ok(DeepLabV3Plus::normalise(&xs)?);
+        }
+        if depth.len() != b * h * w {
+            return Err(SegError::Internal(format!(
+                "{} depths for {b} images of {w}×{h}",
+                depth.len()
+            )));
+        }
+        Ok(DeepLabV3Plus::normalise_rgbd(&xs, depth)?)
     }
 
     /// Weighted cross-entropy `−Σ wᵧ log pᵧ / Σ wᵧ` of logits against a weighted one-hot target.
@@ -472,7 +610,7 @@ impl Trainer {
                 Some((cw, ch)) => (cw.min(w), ch.min(h)),
                 None => (w, h),
             };
-            let batch: Vec<(Vec<u8>, Vec<u8>)> = idx
+            let batch: Vec<Crop> = idx
                 .iter()
                 .map(|&j| {
                     if self.options.augment {
@@ -509,8 +647,8 @@ impl Trainer {
         let mut m = Confusion::new(self.config.classes);
         for chunk in samples.chunks(8) {
             let rgb: Vec<u8> = chunk.iter().flat_map(|s| s.rgb.iter().copied()).collect();
-            let xs = Tensor::from_vec(rgb, (chunk.len(), h, w, 3), &Device::Cpu)?;
-            let xs = DeepLabV3Plus::normalise(&xs)?;
+            let depth: Vec<f32> = chunk.iter().flat_map(|s| s.depth.iter().copied()).collect();
+            let xs = self.input(rgb, &depth, (chunk.len(), h, w))?;
             let pred = self
                 .model
                 .forward_t(&xs, false)?
@@ -561,12 +699,28 @@ impl Trainer {
     }
 }
 
+/// The first convolution's weights, the only tensor whose shape depends on the input channels.
+const STEM_WEIGHT: &str = "encoder.stem.conv.weight";
+
+/// The training progress stored in a checkpoint's metadata.
+fn checkpoint_progress(path: &Path, file: &weights::WeightFile) -> Result<Progress, SegError> {
+    let bad = |reason: String| SegError::BadWeights {
+        what: path.display().to_string(),
+        reason,
+    };
+    file.metadata
+        .get(PROGRESS_KEY)
+        .ok_or_else(|| bad("not a training checkpoint (no progress metadata)".into()))
+        .and_then(|j| serde_json::from_str(j).map_err(|e| bad(e.to_string())))
+}
+
 /// Everything a complete training run needs (what `evade seg train` parses).
 #[derive(Debug, Clone)]
 pub struct TrainRun {
     /// Frame directories or directories of frame directories.
     pub data: Vec<PathBuf>,
-    /// Network shape (ignored when resuming: the checkpoint's is used).
+    /// Network shape (ignored when resuming: the checkpoint's is used; with `init`, only its
+    /// input size and depth flag are used).
     pub config: ModelConfig,
     /// Hyper-parameters (when resuming, only `epochs` is taken from here).
     pub options: TrainOptions,
@@ -576,6 +730,8 @@ pub struct TrainRun {
     pub checkpoint: PathBuf,
     /// Checkpoint to resume from.
     pub resume: Option<PathBuf>,
+    /// Checkpoint whose network starts a new run (ignored when resuming).
+    pub init: Option<PathBuf>,
     /// Draw an indicatif progress bar on stderr.
     pub progress_bar: bool,
 }
@@ -596,9 +752,15 @@ pub struct TrainSummary {
 /// Loads the data, splits it, trains epoch by epoch (checkpoint + export after each), and
 /// evaluates the test split at the network's internal resolution.
 pub fn run(job: &TrainRun) -> Result<TrainSummary, SegError> {
-    let mut trainer = match &job.resume {
-        Some(path) => Trainer::resume(path, Some(job.options.epochs))?,
-        None => Trainer::new(&job.config, &job.options)?,
+    let mut trainer = match (&job.resume, &job.init) {
+        (Some(path), _) => Trainer::resume(path, Some(job.options.epochs))?,
+        (None, Some(path)) => Trainer::init_from(
+            path,
+            (job.config.input_width, job.config.input_height),
+            job.config.depth,
+            &job.options,
+        )?,
+        (None, None) => Trainer::new(&job.config, &job.options)?,
     };
     let config = trainer.config.clone();
     let seed = trainer.options().seed;
@@ -618,8 +780,9 @@ pub fn run(job: &TrainRun) -> Result<TrainSummary, SegError> {
     );
     let train = load_samples(&parts[0], &config)?;
     let val = load_samples(&parts[1], &config)?;
-    let class_weights = median_frequency_weights(&train, config.classes);
-    tracing::info!(?class_weights, "median-frequency class weights");
+    let weighting = trainer.options().class_weights;
+    let class_weights = weighting.weights(&train, config.classes);
+    tracing::info!(?weighting, ?class_weights, "class weights");
     let total = trainer.options().epochs;
     let bar = if job.progress_bar {
         let per_epoch = train.len().div_ceil(trainer.options().batch.max(2));
@@ -682,6 +845,7 @@ mod tests {
         Sample {
             frame_dir: PathBuf::new(),
             rgb: vec![0; labels.len() * 3],
+            depth: Vec::new(),
             labels,
         }
     }
@@ -699,6 +863,136 @@ mod tests {
             "{w:?}"
         );
         assert_eq!(w[3], 0.0);
+    }
+
+    #[test]
+    fn softer_class_weightings_keep_absent_classes_at_zero() {
+        let a = sample(vec![0, 0, 0, 0, 0, 0, 0, 1]);
+        let median = median_frequency_weights(std::slice::from_ref(&a), 3);
+        let sqrt = ClassWeighting::SqrtMedianFrequency.weights(std::slice::from_ref(&a), 3);
+        let uniform = ClassWeighting::Uniform.weights(std::slice::from_ref(&a), 3);
+        assert_eq!(
+            ClassWeighting::MedianFrequency.weights(std::slice::from_ref(&a), 3),
+            median
+        );
+        for c in 0..2 {
+            assert!((sqrt[c] - median[c].sqrt()).abs() < 1e-6, "{sqrt:?}");
+        }
+        // The rare class still counts more than the common one, by less.
+        assert!(median[1] / median[0] > sqrt[1] / sqrt[0] && sqrt[1] > sqrt[0]);
+        assert_eq!(uniform, vec![1.0, 1.0, 0.0]);
+        assert_eq!(sqrt[2], 0.0);
+        assert_eq!(
+            ClassWeighting::parse("sqrt"),
+            Some(ClassWeighting::SqrtMedianFrequency)
+        );
+        assert_eq!(
+            ClassWeighting::parse("median"),
+            Some(ClassWeighting::MedianFrequency)
+        );
+        assert_eq!(
+            ClassWeighting::parse("uniform"),
+            Some(ClassWeighting::Uniform)
+        );
+        assert_eq!(ClassWeighting::parse("none"), None);
+    }
+
+    #[test]
+    fn init_from_takes_the_network_but_not_the_run() {
+        let config = ModelConfig {
+            classes: 3,
+            width: 0.0625,
+            input_width: 32,
+            input_height: 32,
+            atrous_rates: [1, 2, 3],
+            depth: false,
+        };
+        let options = TrainOptions {
+            epochs: 1,
+            batch: 2,
+            lr: 0.01,
+            augment: false,
+            ..TrainOptions::default()
+        };
+        let samples: Vec<Sample> = (0..2)
+            .map(|i| Sample {
+                frame_dir: PathBuf::new(),
+                depth: Vec::new(),
+                rgb: (0..32 * 32 * 3)
+                    .map(|v| ((v * (i + 3)) % 251) as u8)
+                    .collect(),
+                labels: (0..32 * 32).map(|v| ((v / 32 + i) % 3) as u8).collect(),
+            })
+            .collect();
+        let mut trainer = Trainer::new(&config, &options).unwrap();
+        let w = median_frequency_weights(&samples, 3);
+        trainer.train_epoch(&samples, &w, |_, _, _| {}).unwrap();
+        let dir = std::env::temp_dir().join(format!("evade-seg-init-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ckpt = dir.join("c.ckpt.safetensors");
+        trainer.save_checkpoint(&ckpt).unwrap();
+
+        let fine = TrainOptions {
+            lr: 0.001,
+            class_weights: ClassWeighting::Uniform,
+            ..options.clone()
+        };
+        let tuned = Trainer::init_from(&ckpt, (48, 32), false, &fine).unwrap();
+        assert_eq!(tuned.progress().epochs_done, 0, "a fresh run");
+        assert_eq!(tuned.options(), &fine);
+        assert_eq!(
+            (tuned.config.input_width, tuned.config.input_height),
+            (48, 32)
+        );
+        assert!(tuned.momentum.is_empty());
+        let resumed = Trainer::resume(&ckpt, None).unwrap();
+        assert_eq!(resumed.progress().epochs_done, 1);
+        assert_eq!(
+            resumed.options().class_weights,
+            ClassWeighting::MedianFrequency
+        );
+        // Same network in both.
+        let a = tuned.tensors().unwrap();
+        let b = resumed.tensors().unwrap();
+        assert_eq!(a.len(), b.len());
+        for (name, t) in &a {
+            let d = (t - &b[name]).unwrap().abs().unwrap().max_all().unwrap();
+            assert_eq!(d.to_scalar::<f32>().unwrap(), 0.0, "{name}");
+        }
+        // Adding depth widens the stem with zero weights for the new channel.
+        let rgbd = Trainer::init_from(&ckpt, (32, 32), true, &fine).unwrap();
+        let stem = &rgbd.tensors().unwrap()[STEM_WEIGHT];
+        assert_eq!(stem.dim(1).unwrap(), 4);
+        let rgb_part = stem.narrow(1, 0, 3).unwrap();
+        let d = (&rgb_part - &a[STEM_WEIGHT])
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap();
+        assert_eq!(d.to_scalar::<f32>().unwrap(), 0.0);
+        let depth_part = stem
+            .narrow(1, 3, 1)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap();
+        assert_eq!(depth_part.to_scalar::<f32>().unwrap(), 0.0);
+        // So the widened network computes what the RGB one did, whatever the depth.
+        let rgb: Vec<u8> = samples[0].rgb.clone();
+        let x3 = tuned.input(rgb.clone(), &[], (1, 32, 32)).unwrap();
+        let x4 = rgbd.input(rgb, &[1.3; 32 * 32], (1, 32, 32)).unwrap();
+        let y3 = tuned.model.forward_t(&x3, false).unwrap();
+        let y4 = rgbd.model.forward_t(&x4, false).unwrap();
+        let d = (y3 - y4).unwrap().abs().unwrap().max_all().unwrap();
+        assert!(d.to_scalar::<f32>().unwrap() < 1e-4);
+        assert!(Trainer::init_from(&dir.join("absent"), (32, 32), true, &fine).is_err());
+        // An exported (inference) file is no checkpoint.
+        let exported = dir.join("w.safetensors");
+        trainer.export(&exported, &HashMap::new()).unwrap();
+        assert!(Trainer::init_from(&exported, (32, 32), false, &fine).is_err());
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
@@ -732,16 +1026,22 @@ mod tests {
         let s = Sample {
             frame_dir: PathBuf::new(),
             rgb: (0..12).map(|v| v as u8 * 20).collect(),
+            depth: vec![1.0, 2.0, 3.0, 4.0],
             labels: vec![1, 2, 3, 4],
         };
         let mut rng = StdRng::seed_from_u64(3);
         for _ in 0..20 {
-            let (rgb, labels) = augment(&s, 4, 1, &mut rng);
+            let Crop { rgb, depth, labels } = augment(&s, 4, 1, &mut rng);
             assert_eq!(rgb.len(), 12);
             assert!(
                 labels == [1, 2, 3, 4] || labels == [4, 3, 2, 1],
                 "{labels:?}"
             );
+            // Depth moves with the labels (label l sits at depth l) and is not jittered.
+            let as_depth: Vec<f32> = labels.iter().map(|&l| f32::from(l)).collect();
+            assert_eq!(depth, as_depth);
         }
+        let plain = crop_plain(&s, 4, (1, 0), (2, 1));
+        assert_eq!((plain.depth, plain.labels), (vec![2.0, 3.0], vec![2, 3]));
     }
 }

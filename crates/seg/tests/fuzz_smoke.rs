@@ -34,6 +34,20 @@ fn png_decoders_never_panic() {
     for input in mutations(&valid, &mut rng, 3000) {
         let _ = evade_seg::image::decode_rgb_png(&input);
         let _ = evade_seg::image::decode_labels_png(&input);
+        let _ = evade_seg::image::decode_depth_png(&input);
+    }
+    // A valid 16-bit depth image, mutated.
+    let mut depth = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut depth, 24, 16);
+        enc.set_color(png::ColorType::Grayscale);
+        enc.set_depth(png::BitDepth::Sixteen);
+        let mut w = enc.write_header().expect("header");
+        w.write_image_data(&[0x12; 24 * 16 * 2]).expect("data");
+    }
+    assert!(evade_seg::image::decode_depth_png(&depth).is_ok());
+    for input in mutations(&depth, &mut rng, 2000) {
+        let _ = evade_seg::image::decode_depth_png(&input);
     }
 }
 

@@ -9,10 +9,10 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use evade_seg::Segmenter;
 use evade_seg::eval::Confusion;
 use evade_seg::model::ModelConfig;
-use evade_seg::train::{self, Split, TrainOptions, TrainRun};
+use evade_seg::train::{self, ClassWeighting, Split, TrainOptions, TrainRun};
+use evade_seg::{Segmenter, Upsampling};
 
 /// The segmentation subcommands.
 #[derive(Subcommand, Debug)]
@@ -64,6 +64,10 @@ pub struct TrainArgs {
     /// Train on random crops `WxH` of the internal image (omit: whole images).
     #[arg(long)]
     pub crop: Option<String>,
+    /// A colour-only network (default: colour and depth, `depth.png` registered to the
+    /// colour image).
+    #[arg(long)]
+    pub rgb_only: bool,
     /// Internal input size `WxH` (frames are resized to it).
     #[arg(long, default_value = "320x176")]
     pub input: String,
@@ -76,6 +80,14 @@ pub struct TrainArgs {
     /// Resume from this checkpoint.
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Start a new run (these options and --input, a fresh schedule) from this checkpoint's
+    /// network: fine-tuning. The network's width is the checkpoint's.
+    #[arg(long, conflicts_with = "resume")]
+    pub init: Option<PathBuf>,
+    /// Class weights of the loss: median (median-frequency, the seed's), sqrt (its square
+    /// root) or uniform.
+    #[arg(long, default_value = "median")]
+    pub class_weights: String,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -99,6 +111,9 @@ pub struct EvalArgs {
     /// Print JSON instead of tables.
     #[arg(long)]
     pub json: bool,
+    /// From stride-4 scores to pixels: guided (joint bilateral, colour-guided) or bilinear.
+    #[arg(long, default_value = "guided")]
+    pub upsample: String,
 }
 
 /// `evade seg predict`.
@@ -112,6 +127,9 @@ pub struct PredictArgs {
     /// Weights (default: the shipped ones).
     #[arg(long)]
     pub weights: Option<PathBuf>,
+    /// From stride-4 scores to pixels: guided (joint bilateral, colour-guided) or bilinear.
+    #[arg(long, default_value = "guided")]
+    pub upsample: String,
 }
 
 /// Runs one `evade seg` subcommand.
@@ -166,6 +184,7 @@ fn train_cmd(a: &TrainArgs) -> Result<ExitCode> {
         width: a.width,
         input_width,
         input_height,
+        depth: !a.rgb_only,
         ..ModelConfig::shipped()
     };
     let options = TrainOptions {
@@ -183,6 +202,12 @@ fn train_cmd(a: &TrainArgs) -> Result<ExitCode> {
             .as_deref()
             .map(|c| parse_size(c, "--crop"))
             .transpose()?,
+        class_weights: ClassWeighting::parse(&a.class_weights).with_context(|| {
+            format!(
+                "--class-weights {}: expected median, sqrt or uniform",
+                a.class_weights
+            )
+        })?,
     };
     let checkpoint = a.checkpoint.clone().unwrap_or_else(|| {
         let stem = a.out.file_stem().map(|s| s.to_string_lossy().into_owned());
@@ -198,6 +223,7 @@ fn train_cmd(a: &TrainArgs) -> Result<ExitCode> {
         out: a.out.clone(),
         checkpoint,
         resume: a.resume.clone(),
+        init: a.init.clone(),
         progress_bar: !a.quiet,
     };
     let summary = train::run(&job).context("seg train")?;
@@ -214,7 +240,7 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
         "test" => Split::Test,
         other => bail!("--split {other}: expected all, train, val or test"),
     };
-    let seg = segmenter(&a.weights)?;
+    let seg = segmenter(&a.weights)?.with_upsampling(upsampling(&a.upsample)?);
     let frames = train::list_frames(&a.data)?;
     let frames = train::split_frames(&frames, split, a.seed);
     if frames.is_empty() {
@@ -224,8 +250,14 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
     let mut millis = Vec::with_capacity(frames.len());
     for dir in &frames {
         let img = evade_seg::image::read_labelled(dir)?;
+        let depth = frame_depth(&seg, dir, img.rgb.width, img.rgb.height)?;
         let started = std::time::Instant::now();
-        let pred = seg.predict(img.rgb.width, img.rgb.height, &img.rgb.data)?;
+        let pred = seg.predict_rgbd(
+            img.rgb.width,
+            img.rgb.height,
+            &img.rgb.data,
+            depth.as_deref(),
+        )?;
         millis.push(started.elapsed().as_secs_f64() * 1e3);
         confusion
             .add(&img.labels, &pred)
@@ -251,10 +283,32 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The frame's depth when the network reads it.
+fn frame_depth(
+    seg: &Segmenter,
+    dir: &std::path::Path,
+    width: usize,
+    height: usize,
+) -> Result<Option<Vec<f32>>> {
+    if !seg.needs_depth() {
+        return Ok(None);
+    }
+    Ok(Some(evade_seg::image::read_depth(dir, width, height)?))
+}
+
+fn upsampling(name: &str) -> Result<Upsampling> {
+    match name {
+        "guided" => Ok(Upsampling::default()),
+        "bilinear" => Ok(Upsampling::Bilinear),
+        other => bail!("--upsample {other}: expected guided or bilinear"),
+    }
+}
+
 fn predict_cmd(a: &PredictArgs) -> Result<ExitCode> {
-    let seg = segmenter(&a.weights)?;
+    let seg = segmenter(&a.weights)?.with_upsampling(upsampling(&a.upsample)?);
     let rgb = evade_seg::image::read_color(&a.frame_dir)?;
-    let labels = seg.predict(rgb.width, rgb.height, &rgb.data)?;
+    let depth = frame_depth(&seg, &a.frame_dir, rgb.width, rgb.height)?;
+    let labels = seg.predict_rgbd(rgb.width, rgb.height, &rgb.data, depth.as_deref())?;
     evade_seg::image::write_labels(&a.out, rgb.width, rgb.height, &labels)?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,152 @@
+//! `evade seg train | eval | predict` end to end on a tiny simulated dataset and a tiny
+//! network: a run writes weights and a checkpoint, a fine-tuning run starts from that
+//! checkpoint (adding depth to a colour-only network), eval and predict read them, bad
+//! options exit 2 naming the option.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn evade() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_evade"))
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("evade-seg-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "exit {:?}: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn dataset(dir: &Path) -> PathBuf {
+    let data = dir.join("data");
+    let out = evade()
+        .args([
+            "sim", "dataset", "--count", "5", "--seed", "9", "--half", "--out",
+        ])
+        .arg(&data)
+        .output()
+        .unwrap();
+    ok(&out);
+    data
+}
+
+/// A tiny, fast network: width 1/16, 64×48 input, one epoch.
+fn train(data: &Path, out: &Path, extra: &[&str]) -> Output {
+    evade()
+        .args(["seg", "train", "--data"])
+        .arg(data)
+        .args([
+            "--epochs", "1", "--batch", "2", "--width", "0.0625", "--input", "64x48", "--quiet",
+            "--out",
+        ])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn train_fine_tune_eval_predict() {
+    let dir = temp("cli");
+    let data = dataset(&dir);
+    let rgb = dir.join("rgb.safetensors");
+    let out = train(&data, &rgb, &["--rgb-only"]);
+    ok(&out);
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["frames"], serde_json::json!([3, 1, 1]));
+    assert!(dir.join("rgb.ckpt.safetensors").is_file());
+
+    // Fine-tune with depth added and uniform class weights.
+    let rgbd = dir.join("rgbd.safetensors");
+    let ckpt = dir.join("rgb.ckpt.safetensors");
+    let out = train(
+        &data,
+        &rgbd,
+        &[
+            "--init",
+            ckpt.to_str().unwrap(),
+            "--class-weights",
+            "uniform",
+        ],
+    );
+    ok(&out);
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let weights = summary["class_weights"].as_array().unwrap();
+    assert!(
+        weights.iter().all(|w| w == 0.0 || w == 1.0),
+        "uniform weights: {weights:?}"
+    );
+    assert_eq!(summary["progress"]["epochs_done"], 1, "a fresh run");
+
+    for (weights, upsample) in [(&rgb, "bilinear"), (&rgbd, "guided")] {
+        let out = evade()
+            .args(["seg", "eval", "--json", "--upsample", upsample, "--data"])
+            .arg(&data)
+            .arg("--weights")
+            .arg(weights)
+            .output()
+            .unwrap();
+        ok(&out);
+        let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(report["frames"], 5);
+        let accuracy = report["report"]["global_accuracy"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&accuracy));
+    }
+
+    let labels = dir.join("labels.png");
+    let out = evade()
+        .args(["seg", "predict"])
+        .arg(data.join("frame_000000"))
+        .arg("--weights")
+        .arg(&rgbd)
+        .arg("--out")
+        .arg(&labels)
+        .output()
+        .unwrap();
+    ok(&out);
+    let bytes = std::fs::read(&labels).unwrap();
+    let (w, h, ids) = evade_seg::image::decode_labels_png(&bytes).unwrap();
+    assert_eq!((w, h), (960, 540));
+    assert!(ids.iter().all(|&l| l < 8));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_options_exit_2_naming_the_option() {
+    let dir = temp("bad");
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &["seg", "train", "--data", "x", "--class-weights", "bogus"],
+            "--class-weights",
+        ),
+        (
+            &["seg", "eval", "--data", "x", "--upsample", "nearest"],
+            "--upsample",
+        ),
+        (
+            &[
+                "seg", "train", "--data", "x", "--init", "a", "--resume", "b",
+            ],
+            "--resume",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = evade()
+            .current_dir(std::env::temp_dir())
+            .args(args)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
