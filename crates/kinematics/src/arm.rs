@@ -230,49 +230,82 @@ fn flange_at(dh: &Dh, q: &Joints) -> Pose {
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn flange_at_sse2(dh: &Dh, q: &Joints) -> Pose {
-    use std::arch::x86_64::*;
-    // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this code runs on has it;
-    // the intrinsics only compute on registers (no memory access).
-    unsafe {
-        let q23 = q[1] + q[2];
-        let (s56, c56, ok56) = sin_cos_pd(_mm_setr_pd(q[4], q[5]));
-        let (s2, c2, ok2) = sin_cos_pd(_mm_setr_pd(q[1], q23));
-        let (s1, c1, ok1) = sin_cos_pd(_mm_setr_pd(q[0], q23 + q[3]));
-        if !(ok56 & ok2 & ok1) {
-            return flange_at_portable(dh, q);
-        }
-        closed_form_pd(dh, [s56, c56, s2, c2, s1, c1])
-    }
+    flange_at_pd::<false>(dh, q)
 }
 
-/// [`flange_at_sse2`] with the FMA `sin_cos` kernel ([`sin_cos_pd_fma`]): the trig values,
-/// and so the pose, differ from the other paths in the last bits (within 1e-15, tested);
-/// lanes past the kernel's range take [`flange_at_portable`] as there.
+/// [`flange_at_sse2`] with the FMA `sin_cos` kernel ([`sin_cos_pd_fma`]) and fused
+/// multiply–adds in the closed form: the trig values, and so the pose, differ from the
+/// other paths in the last bits (within 1e-15, tested); lanes past the kernel's range take
+/// [`flange_at_portable`] as there.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "fma")]
 #[inline(never)]
 fn flange_at_fma(dh: &Dh, q: &Joints) -> Pose {
+    flange_at_pd::<true>(dh, q)
+}
+
+/// The SSE2 FK, with the FMA kernel and closed form when `FUSED` (only an FMA caller,
+/// [`flange_at_fma`], may pass `true`).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn flange_at_pd<const FUSED: bool>(dh: &Dh, q: &Joints) -> Pose {
     use std::arch::x86_64::*;
+    // SAFETY: SSE2 is part of the x86-64 baseline; the FMA kernel runs only with `FUSED`,
+    // i.e. inside `flange_at_fma`, which is called only on CPUs with FMA.
+    let kernel = |x| unsafe {
+        if FUSED {
+            sin_cos_pd_fma(x)
+        } else {
+            sin_cos_pd(x)
+        }
+    };
     let q23 = q[1] + q[2];
-    let (s56, c56, ok56) = sin_cos_pd_fma(_mm_setr_pd(q[4], q[5]));
-    let (s2, c2, ok2) = sin_cos_pd_fma(_mm_setr_pd(q[1], q23));
-    let (s1, c1, ok1) = sin_cos_pd_fma(_mm_setr_pd(q[0], q23 + q[3]));
+    // SAFETY: as above; `_mm_setr_pd` only builds a register.
+    let (s56, c56, ok56) = kernel(unsafe { _mm_setr_pd(q[4], q[5]) });
+    let (s2, c2, ok2) = kernel(unsafe { _mm_setr_pd(q[1], q23) });
+    let (s1, c1, ok1) = kernel(unsafe { _mm_setr_pd(q[0], q23 + q[3]) });
     if !(ok56 & ok2 & ok1) {
         return flange_at_portable(dh, q);
     }
-    closed_form_pd_fma(dh, [s56, c56, s2, c2, s1, c1])
+    closed_form_pd::<FUSED>(dh, [s56, c56, s2, c2, s1, c1])
 }
 
 /// The closed form of [`flange_at_portable`] on the SSE2 vectors of sines and cosines of
-/// (θ5, θ6), (θ2, θ2+θ3) and (θ1, θ2+θ3+θ4).
+/// (θ5, θ6), (θ2, θ2+θ3) and (θ1, θ2+θ3+θ4). With `FUSED` its products summed in pairs are
+/// fused multiply–adds (the rounding differs in the last bits, see [`flange_at_fma`]; only
+/// an FMA caller may pass `true`), without it the same operations in the same order as the
+/// portable version.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn closed_form_pd(dh: &Dh, trig: [std::arch::x86_64::__m128d; 6]) -> Pose {
+fn closed_form_pd<const FUSED: bool>(dh: &Dh, trig: [std::arch::x86_64::__m128d; 6]) -> Pose {
     use std::arch::x86_64::*;
     let [s56, c56, s2, c2, s1, c1] = trig;
-    // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this code runs on has it;
-    // the intrinsics only compute on registers (no memory access).
+    // SAFETY: SSE2 is part of the x86-64 baseline; the FMA intrinsics run only with
+    // `FUSED`, which only `flange_at_fma` (compiled for and called on FMA CPUs) passes. The
+    // intrinsics only compute on registers (no memory access).
     unsafe {
+        // a·b + c, a·b − c, c − a·b.
+        let madd = |a, b, c| {
+            if FUSED {
+                _mm_fmadd_pd(a, b, c)
+            } else {
+                _mm_add_pd(_mm_mul_pd(a, b), c)
+            }
+        };
+        let msub = |a, b, c| {
+            if FUSED {
+                _mm_fmsub_pd(a, b, c)
+            } else {
+                _mm_sub_pd(_mm_mul_pd(a, b), c)
+            }
+        };
+        let nmadd = |a, b, c| {
+            if FUSED {
+                _mm_fnmadd_pd(a, b, c)
+            } else {
+                _mm_sub_pd(c, _mm_mul_pd(a, b))
+            }
+        };
         let neg_hi = _mm_setr_pd(0.0, -0.0);
         let lo = |v: __m128d| _mm_unpacklo_pd(v, v);
         let hi = |v: __m128d| _mm_unpackhi_pd(v, v);
@@ -283,28 +316,35 @@ fn closed_form_pd(dh: &Dh, trig: [std::arch::x86_64::__m128d; 6]) -> Pose {
         let n = _mm_xor_pd(_mm_unpackhi_pd(c56, s56), neg_hi);
         let v = _mm_unpackhi_pd(s56, c56);
         let c5n = _mm_mul_pd(c5, n);
-        let a0 = _mm_sub_pd(_mm_mul_pd(c234, c5n), _mm_mul_pd(s234, v));
-        let a1 = _mm_add_pd(_mm_mul_pd(s234, c5n), _mm_mul_pd(c234, v));
+        let a0 = msub(c234, c5n, _mm_mul_pd(s234, v));
+        let a1 = madd(s234, c5n, _mm_mul_pd(c234, v));
         let n2 = _mm_mul_pd(s5, n);
-        let r0 = _mm_add_pd(_mm_mul_pd(c1b, a0), _mm_mul_pd(s1b, n2));
-        let r1 = _mm_sub_pd(_mm_mul_pd(s1b, a0), _mm_mul_pd(c1b, n2));
+        let r0 = madd(c1b, a0, _mm_mul_pd(s1b, n2));
+        let r1 = msub(s1b, a0, _mm_mul_pd(c1b, n2));
         let cs1 = _mm_unpacklo_pd(c1, s1);
         let sc1 = _mm_xor_pd(_mm_unpacklo_pd(s1, c1), neg_hi);
         let p234 = _mm_unpackhi_pd(c1, s1);
         let az = _mm_mul_pd(_mm_xor_pd(s5, k2(-0.0)), p234);
-        let rz = _mm_add_pd(_mm_mul_pd(lo(az), cs1), _mm_mul_pd(c5, sc1));
-        let xy = _mm_sub_pd(
-            _mm_add_pd(
-                _mm_add_pd(
-                    _mm_mul_pd(k2(dh.a2), _mm_unpacklo_pd(c2, s2)),
+        let rz = madd(lo(az), cs1, _mm_mul_pd(c5, sc1));
+        let xy = nmadd(
+            k2(dh.d6 * _mm_cvtsd_f64(s56)),
+            p234,
+            madd(
+                k2(dh.d5),
+                _mm_xor_pd(_mm_unpackhi_pd(s1, c1), neg_hi),
+                madd(
+                    k2(dh.a2),
+                    _mm_unpacklo_pd(c2, s2),
                     _mm_mul_pd(k2(dh.a3), _mm_unpackhi_pd(c2, s2)),
                 ),
-                _mm_mul_pd(k2(dh.d5), _mm_xor_pd(_mm_unpackhi_pd(s1, c1), neg_hi)),
             ),
-            _mm_mul_pd(k2(dh.d6 * _mm_cvtsd_f64(s56)), p234),
         );
-        let z = dh.d4 + dh.d6 * _mm_cvtsd_f64(c56);
-        let t = _mm_add_pd(_mm_mul_pd(lo(xy), cs1), _mm_mul_pd(k2(z), sc1));
+        let z = if FUSED {
+            dh.d6.mul_add(_mm_cvtsd_f64(c56), dh.d4)
+        } else {
+            dh.d4 + dh.d6 * _mm_cvtsd_f64(c56)
+        };
+        let t = madd(lo(xy), cs1, _mm_mul_pd(k2(z), sc1));
         let l0 = |v: __m128d| _mm_cvtsd_f64(v);
         let l1 = |v: __m128d| _mm_cvtsd_f64(hi(v));
         Pose {
@@ -315,61 +355,6 @@ fn closed_form_pd(dh: &Dh, trig: [std::arch::x86_64::__m128d; 6]) -> Pose {
             ),
             translation: DVec3::new(l0(t), l1(t), dh.d1 + l1(xy)),
         }
-    }
-}
-
-/// [`closed_form_pd`] with fused multiply–adds for its products summed in pairs (the
-/// rounding differs in the last bits, see [`flange_at_fma`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "fma")]
-#[inline]
-fn closed_form_pd_fma(dh: &Dh, trig: [std::arch::x86_64::__m128d; 6]) -> Pose {
-    use std::arch::x86_64::*;
-    let [s56, c56, s2, c2, s1, c1] = trig;
-    let neg_hi = _mm_setr_pd(0.0, -0.0);
-    let lo = |v: __m128d| _mm_unpacklo_pd(v, v);
-    let hi = |v: __m128d| _mm_unpackhi_pd(v, v);
-    let k2 = |v: f64| _mm_set1_pd(v);
-    let (c5, s5) = (lo(c56), lo(s56));
-    let (c234, s234) = (hi(c1), hi(s1));
-    let (c1b, s1b) = (lo(c1), lo(s1));
-    let n = _mm_xor_pd(_mm_unpackhi_pd(c56, s56), neg_hi);
-    let v = _mm_unpackhi_pd(s56, c56);
-    let c5n = _mm_mul_pd(c5, n);
-    let a0 = _mm_fmsub_pd(c234, c5n, _mm_mul_pd(s234, v));
-    let a1 = _mm_fmadd_pd(s234, c5n, _mm_mul_pd(c234, v));
-    let n2 = _mm_mul_pd(s5, n);
-    let r0 = _mm_fmadd_pd(c1b, a0, _mm_mul_pd(s1b, n2));
-    let r1 = _mm_fmsub_pd(s1b, a0, _mm_mul_pd(c1b, n2));
-    let cs1 = _mm_unpacklo_pd(c1, s1);
-    let sc1 = _mm_xor_pd(_mm_unpacklo_pd(s1, c1), neg_hi);
-    let p234 = _mm_unpackhi_pd(c1, s1);
-    let az = _mm_mul_pd(_mm_xor_pd(s5, k2(-0.0)), p234);
-    let rz = _mm_fmadd_pd(lo(az), cs1, _mm_mul_pd(c5, sc1));
-    let xy = _mm_fnmadd_pd(
-        k2(dh.d6 * _mm_cvtsd_f64(s56)),
-        p234,
-        _mm_fmadd_pd(
-            k2(dh.d5),
-            _mm_xor_pd(_mm_unpackhi_pd(s1, c1), neg_hi),
-            _mm_fmadd_pd(
-                k2(dh.a2),
-                _mm_unpacklo_pd(c2, s2),
-                _mm_mul_pd(k2(dh.a3), _mm_unpackhi_pd(c2, s2)),
-            ),
-        ),
-    );
-    let z = dh.d6.mul_add(_mm_cvtsd_f64(c56), dh.d4);
-    let t = _mm_fmadd_pd(lo(xy), cs1, _mm_mul_pd(k2(z), sc1));
-    let l0 = |v: __m128d| _mm_cvtsd_f64(v);
-    let l1 = |v: __m128d| _mm_cvtsd_f64(hi(v));
-    Pose {
-        rotation: DMat3::from_cols(
-            DVec3::new(l0(r0), l0(r1), l0(a1)),
-            DVec3::new(l1(r0), l1(r1), l1(a1)),
-            DVec3::new(l0(rz), l1(rz), l1(az)),
-        ),
-        translation: DVec3::new(l0(t), l1(t), dh.d1 + l1(xy)),
     }
 }
 
