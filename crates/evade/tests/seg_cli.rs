@@ -58,13 +58,13 @@ fn train_fine_tune_eval_predict() {
     let dir = temp("cli");
     let data = dataset(&dir);
     let rgb = dir.join("rgb.safetensors");
-    let out = train(&data, &rgb, &["--rgb-only"]);
+    let out = train(&data, &rgb, &["--rgb-only", "--output-stride", "4"]);
     ok(&out);
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["frames"], serde_json::json!([3, 1, 1]));
     assert!(dir.join("rgb.ckpt.safetensors").is_file());
 
-    // Fine-tune with depth added and uniform class weights.
+    // Fine-tune with depth and the stride-2 refinement added, and uniform class weights.
     let rgbd = dir.join("rgbd.safetensors");
     let ckpt = dir.join("rgb.ckpt.safetensors");
     let out = train(
@@ -75,6 +75,8 @@ fn train_fine_tune_eval_predict() {
             ckpt.to_str().unwrap(),
             "--class-weights",
             "uniform",
+            "--output-stride",
+            "2",
         ],
     );
     ok(&out);
@@ -86,7 +88,11 @@ fn train_fine_tune_eval_predict() {
     );
     assert_eq!(summary["progress"]["epochs_done"], 1, "a fresh run");
 
-    for (weights, upsample) in [(&rgb, "bilinear"), (&rgbd, "guided")] {
+    for (weights, upsample) in [
+        (&rgb, "bilinear"),
+        (&rgb, "guided"),
+        (&rgbd, "guided:2.5,10,0.05"),
+    ] {
         let out = evade()
             .args(["seg", "eval", "--json", "--upsample", upsample, "--data"])
             .arg(&data)
@@ -122,7 +128,7 @@ fn train_fine_tune_eval_predict() {
 #[test]
 fn bad_options_exit_2_naming_the_option() {
     let dir = temp("bad");
-    let cases: [(&[&str], &str); 3] = [
+    let cases: [(&[&str], &str); 6] = [
         (
             &["seg", "train", "--data", "x", "--class-weights", "bogus"],
             "--class-weights",
@@ -130,6 +136,18 @@ fn bad_options_exit_2_naming_the_option() {
         (
             &["seg", "eval", "--data", "x", "--upsample", "nearest"],
             "--upsample",
+        ),
+        (
+            &["seg", "eval", "--data", "x", "--upsample", "guided:3,x,1"],
+            "--upsample guided:3,x,1",
+        ),
+        (
+            &["seg", "eval", "--data", "x", "--upsample", "guided:3,8"],
+            "three positive numbers",
+        ),
+        (
+            &["seg", "train", "--data", "x", "--output-stride", "8"],
+            "--output-stride 8",
         ),
         (
             &[

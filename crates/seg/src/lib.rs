@@ -17,7 +17,7 @@
 //! only crate of the workspace that depends on candle.
 //!
 //! Main types: [`Segmenter`] (load weights, `predict_rgbd(width, height, rgb, depth) ->
-//! labels`), [`Upsampling`] (from the stride-4 scores to pixels),
+//! labels`), [`Upsampling`] (from the cell scores to pixels),
 //! [`model::DeepLabV3Plus`] (the network, one file read top to bottom),
 //! [`train::Trainer`] / [`train::run`] (the seed's SGD recipe with checkpoints and resume),
 //! [`eval::Confusion`] (recall, IoU and the row-normalised confusion matrix of the seed's
@@ -25,7 +25,7 @@
 //!
 //! The key design decision is size: a full-width DeepLab v3+ at 960×540 costs tens of GFLOPs
 //! per frame, far beyond the 250 ms budget on two cores. The network runs at a width multiplier
-//! of 0.25 on a 320×176 internal image (height a multiple of 16; frames are area-resized down),
+//! of 0.25 on a 448×256 internal image (height a multiple of 16; frames are area-resized down),
 //! and the stride-4 scores are brought straight to the frame's size by colour- and
 //! depth-guided joint bilateral upsampling ([`upsample`]: the full-resolution image decides
 //! where a boundary runs between two cells, which a quarter-resolution network cannot), and

@@ -1,7 +1,7 @@
 //! DeepLab v3+ (Chen et al., 2018, "Encoder-Decoder with Atrous Separable Convolution for
 //! Semantic Image Segmentation") on a ResNet-18 encoder (He et al., 2016, "Deep Residual
 //! Learning for Image Recognition"), read top to bottom: configuration, building blocks,
-//! encoder, ASPP, decoder, the whole network.
+//! encoder, ASPP, decoder, the optional stride-2 refinement, the whole network.
 //!
 //! Every layer is a function taking a [`VarBuilder`] whose path is the weight key, e.g.
 //! `encoder.layer2.0.conv1.conv.weight`. There is no I/O here: the caller hands in a
@@ -14,12 +14,14 @@
 //! - **Max pool 2×2/2** in the stem instead of 3×3/2: candle's max-pool backward needs
 //!   kernel = stride. The receptive field loses two pixels; nothing else changes.
 //! - **Atrous rates** default to (2, 4, 6) instead of (6, 12, 18): the paper's rates are for
-//!   a 33×33 feature map (513² crops at output stride 16); ours is 11×20 (a 320×176 input), and
+//!   a 33×33 feature map (513² crops at output stride 16); ours is 16×28 (a 448×256 input), and
 //!   rates of 12 and 18 would sample mostly padding. The rates are scaled by the same ratio.
 //! - **BatchNorm** is trained with batch statistics (and running averages kept for
 //!   inference); at export it is folded into the preceding convolution, so a shipped model is
 //!   convolutions with bias only. [`conv_bn`] builds either form, chosen by whether the
 //!   weights hold `…conv.bias` (folded) or `…bn.*` (unfolded).
+//! - **Output stride 2**, optionally ([`ModelConfig::output_stride`]): a [`Refine`] stage
+//!   after the decoder, the same idea one octave finer (the stem's features as the skip).
 //! - **Bilinear resize** is two matrix products (`R_h · X · R_wᵀ`, half-pixel centres as
 //!   `align_corners = false`), which candle can differentiate; its own bilinear op cannot be.
 
@@ -47,22 +49,49 @@ pub struct ModelConfig {
     /// robot's light-grey links in front of the light-grey wall differ in depth, not colour.
     #[serde(default)]
     pub depth: bool,
+    /// Output stride of the class scores: 4 (DeepLab v3+'s decoder) or 2, where a refinement
+    /// stage fuses the stem's stride-2 features with the decoder's (see [`Refine`]). The robot
+    /// base and the links are only a few stride-4 cells across.
+    #[serde(default = "ModelConfig::default_output_stride")]
+    pub output_stride: usize,
 }
 
 impl ModelConfig {
     /// Metadata key under which the JSON of this config is stored in a safetensors file.
     pub const METADATA_KEY: &'static str = "evade_seg_config";
 
-    /// The configuration of the shipped weights: 8 classes, width 0.25, 320×176 input.
+    /// The configuration of the shipped weights: 8 classes, width 0.25, 448×256 RGB-D input,
+    /// output stride 4.
     pub fn shipped() -> Self {
         Self {
             classes: 8,
             width: 0.25,
-            input_width: 320,
-            input_height: 176,
+            input_width: 448,
+            input_height: 256,
             atrous_rates: [2, 4, 6],
             depth: true,
+            output_stride: 4,
         }
+    }
+
+    /// DeepLab v3+'s own output stride (what configurations written before
+    /// [`ModelConfig::output_stride`] existed mean).
+    pub fn default_output_stride() -> usize {
+        4
+    }
+
+    /// Checks what [`DeepLabV3Plus::new`] cannot build.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if !matches!(self.output_stride, 2 | 4) {
+            return Err(format!(
+                "output stride {} is not supported (2 or 4)",
+                self.output_stride
+            ));
+        }
+        if self.classes == 0 || self.classes > 256 {
+            return Err(format!("{} classes (1 to 256 supported)", self.classes));
+        }
+        Ok(())
     }
 
     /// Input channels: RGB, and depth when [`ModelConfig::depth`].
@@ -122,12 +151,27 @@ pub fn conv(
     bias: bool,
     vb: VarBuilder,
 ) -> Result<Conv> {
-    let k = geometry.k;
-    let weight = vb.get_with_hints(
-        (c_out, c_in, k, k),
-        "weight",
+    conv_init(
+        c_in,
+        c_out,
+        geometry,
+        bias,
         candle_nn::init::DEFAULT_KAIMING_NORMAL,
-    )?;
+        vb,
+    )
+}
+
+/// As [`conv`], with the weights initialised by `init`.
+fn conv_init(
+    c_in: usize,
+    c_out: usize,
+    geometry: ConvGeometry,
+    bias: bool,
+    init: candle_nn::Init,
+    vb: VarBuilder,
+) -> Result<Conv> {
+    let k = geometry.k;
+    let weight = vb.get_with_hints((c_out, c_in, k, k), "weight", init)?;
     let bias = if bias {
         Some(vb.get_with_hints(c_out, "bias", candle_nn::Init::Const(0.))?)
     } else {
@@ -280,8 +324,9 @@ fn stage(
     ])
 }
 
-/// ResNet-18 without its classification head. Returns the stage-1 features (output stride 4,
-/// the decoder's low-level skip) and the stage-4 features (output stride 16).
+/// ResNet-18 without its classification head. Returns the stem's features (output stride 2,
+/// the refinement's skip), the stage-1 features (output stride 4, the decoder's low-level
+/// skip) and the stage-4 features (output stride 16).
 #[derive(Debug, Clone)]
 pub struct Encoder {
     stem: ConvBn,
@@ -289,9 +334,9 @@ pub struct Encoder {
 }
 
 impl Encoder {
-    fn forward_t(&self, xs: &Tensor, train: bool) -> Result<(Tensor, Tensor)> {
-        let xs = self.stem.forward_t(xs, train)?.relu()?;
-        let xs = xs.max_pool2d_with_stride(2, 2)?;
+    fn forward_t(&self, xs: &Tensor, train: bool) -> Result<[Tensor; 3]> {
+        let stem = self.stem.forward_t(xs, train)?.relu()?;
+        let xs = stem.max_pool2d_with_stride(2, 2)?;
         let run = |blocks: &[BasicBlock], xs: Tensor| -> Result<Tensor> {
             blocks.iter().try_fold(xs, |xs, b| b.forward_t(&xs, train))
         };
@@ -299,7 +344,7 @@ impl Encoder {
         let xs = run(&self.layers[1], low.clone())?;
         let xs = run(&self.layers[2], xs)?;
         let high = run(&self.layers[3], xs)?;
-        Ok((low, high))
+        Ok([stem, low, high])
     }
 }
 
@@ -373,14 +418,16 @@ pub struct Decoder {
 }
 
 impl Decoder {
-    fn forward_t(&self, low: &Tensor, high: &Tensor, train: bool) -> Result<Tensor> {
+    /// The last features (stride 4) and the class logits computed from them.
+    fn forward_t(&self, low: &Tensor, high: &Tensor, train: bool) -> Result<(Tensor, Tensor)> {
         let (_, _, h, w) = low.dims4()?;
         let low = self.low.forward_t(low, train)?.relu()?;
         let high = resize_bilinear(high, h, w)?;
         let xs = Tensor::cat(&[high, low], 1)?;
         let xs = self.conv1.forward_t(&xs, train)?.relu()?;
         let xs = self.conv2.forward_t(&xs, train)?.relu()?;
-        self.classifier.forward(&xs)
+        let logits = self.classifier.forward(&xs)?;
+        Ok((xs, logits))
     }
 }
 
@@ -407,6 +454,67 @@ fn decoder(cfg: &ModelConfig, c_low: usize, vb: VarBuilder) -> Result<Decoder> {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Refinement to output stride 2 (not in the paper)
+// ---------------------------------------------------------------------------------------------
+
+/// A second decoder step, one octave finer: the stem's stride-2 features (projected to a few
+/// channels, like the decoder's low-level skip) meet the decoder's last features (reduced,
+/// upsampled ×2); a 3×3 convolution and a classifier add a **correction** to the decoder's
+/// logits upsampled ×2. The correction's classifier starts at zero, so a network given this
+/// stage computes at first exactly what it did without it (bilinearly upsampled), and
+/// fine-tuning only learns what the finer features add: where, inside a stride-4 cell, the
+/// base ends and the link or the wall begins.
+///
+/// It costs about a tenth of the network (the stride-2 map has 16 channels in and out).
+#[derive(Debug, Clone)]
+pub struct Refine {
+    skip: ConvBn,
+    reduce: ConvBn,
+    conv: ConvBn,
+    classifier: Conv,
+}
+
+impl Refine {
+    fn forward_t(
+        &self,
+        stem: &Tensor,
+        features: &Tensor,
+        logits: &Tensor,
+        train: bool,
+    ) -> Result<Tensor> {
+        let (_, _, h, w) = stem.dims4()?;
+        let skip = self.skip.forward_t(stem, train)?.relu()?;
+        let coarse = self.reduce.forward_t(features, train)?.relu()?;
+        let coarse = resize_bilinear(&coarse, h, w)?;
+        let xs = Tensor::cat(&[coarse, skip], 1)?;
+        let xs = self.conv.forward_t(&xs, train)?.relu()?;
+        resize_bilinear(logits, h, w)? + self.classifier.forward(&xs)?
+    }
+}
+
+fn refine(cfg: &ModelConfig, c_stem: usize, vb: VarBuilder) -> Result<Refine> {
+    let c_skip = cfg.channels(32);
+    let c = cfg.channels(64);
+    let skip = conv_bn(c_stem, c_skip, 1, 1, 1, vb.pp("skip"))?;
+    let reduce = conv_bn(cfg.channels(256), c, 1, 1, 1, vb.pp("reduce"))?;
+    let conv = conv_bn(c + c_skip, c, 3, 1, 1, vb.pp("conv"))?;
+    let one = ConvGeometry {
+        k: 1,
+        stride: 1,
+        padding: 0,
+        dilation: 1,
+    };
+    let zero = candle_nn::Init::Const(0.0);
+    let classifier = conv_init(c, cfg.classes, one, true, zero, vb.pp("classifier"))?;
+    Ok(Refine {
+        skip,
+        reduce,
+        conv,
+        classifier,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
 // The network
 // ---------------------------------------------------------------------------------------------
 
@@ -417,19 +525,27 @@ pub struct DeepLabV3Plus {
     encoder: Encoder,
     aspp: Aspp,
     decoder: Decoder,
+    refine: Option<Refine>,
 }
 
 impl DeepLabV3Plus {
     /// Builds the network; weights are looked up (or created) under `vb`.
     pub fn new(config: &ModelConfig, vb: VarBuilder) -> Result<Self> {
+        config.validate().map_err(candle_core::Error::msg)?;
         let encoder = encoder(config, vb.pp("encoder"))?;
         let aspp = aspp(config, config.channels(512), vb.pp("aspp"))?;
         let decoder = decoder(config, config.channels(64), vb.pp("decoder"))?;
+        let refine = if config.output_stride == 2 {
+            Some(refine(config, config.channels(64), vb.pp("refine"))?)
+        } else {
+            None
+        };
         Ok(Self {
             config: config.clone(),
             encoder,
             aspp,
             decoder,
+            refine,
         })
     }
 
@@ -438,19 +554,24 @@ impl DeepLabV3Plus {
         &self.config
     }
 
-    /// Class logits at output stride 4 (`B×classes×⌈H/4⌉×⌈W/4⌉`) of normalised input
-    /// (`B×C×H×W`, see [`DeepLabV3Plus::normalise`]). `train` selects batch statistics.
-    pub fn logits_stride4(&self, xs: &Tensor, train: bool) -> Result<Tensor> {
-        let (low, high) = self.encoder.forward_t(xs, train)?;
+    /// Class logits at the output stride `s` ([`ModelConfig::output_stride`]:
+    /// `B×classes×⌈H/s⌉×⌈W/s⌉`) of normalised input (`B×C×H×W`, see
+    /// [`DeepLabV3Plus::normalise`]). `train` selects batch statistics.
+    pub fn cell_logits(&self, xs: &Tensor, train: bool) -> Result<Tensor> {
+        let [stem, low, high] = self.encoder.forward_t(xs, train)?;
         let high = self.aspp.forward_t(&high, train)?;
-        self.decoder.forward_t(&low, &high, train)
+        let (features, logits) = self.decoder.forward_t(&low, &high, train)?;
+        match &self.refine {
+            Some(r) => r.forward_t(&stem, &features, &logits, train),
+            None => Ok(logits),
+        }
     }
 
-    /// Class logits at the input resolution (`B×classes×H×W`): stride-4 logits upsampled
+    /// Class logits at the input resolution (`B×classes×H×W`): the cell logits upsampled
     /// bilinearly, as in the paper.
     pub fn forward_t(&self, xs: &Tensor, train: bool) -> Result<Tensor> {
         let (_, _, h, w) = xs.dims4()?;
-        let logits = self.logits_stride4(xs, train)?;
+        let logits = self.cell_logits(xs, train)?;
         resize_bilinear(&logits, h, w)
     }
 

@@ -55,13 +55,13 @@ impl Segmenter {
         }
     }
 
-    /// The same network with another way from stride-4 scores to full-resolution labels.
+    /// The same network with another way from cell scores to full-resolution labels.
     pub fn with_upsampling(mut self, upsampling: Upsampling) -> Self {
         self.upsampling = upsampling;
         self
     }
 
-    /// How stride-4 scores become full-resolution labels.
+    /// How cell scores become full-resolution labels.
     pub fn upsampling(&self) -> Upsampling {
         self.upsampling
     }
@@ -73,7 +73,7 @@ impl Segmenter {
 
     /// The class id of every pixel of an interleaved 8-bit RGB image (`3 * width * height`
     /// bytes), at full resolution, row-major. The image is area-resized to the internal
-    /// resolution, and the stride-4 scores are brought straight to `width × height` by the
+    /// resolution, and the network's cell scores (output stride 2 or 4) are brought straight to `width × height` by the
     /// segmenter's [`Upsampling`] (by default guided by the full-resolution colours).
     ///
     /// A depth network ([`ModelConfig::depth`]) needs [`Segmenter::predict_rgbd`].
@@ -122,7 +122,7 @@ impl Segmenter {
             height,
             data: rgb.to_vec(),
         };
-        let logits = self.logits_stride4(&src, depth.filter(|_| self.needs_depth()))?;
+        let logits = self.cell_logits(&src, depth.filter(|_| self.needs_depth()))?;
         let (classes, h, w) = logits.dims3()?;
         // Channel-last copy so that one cell's class scores are contiguous.
         let data: Vec<f32> = logits.permute((1, 2, 0))?.flatten_all()?.to_vec1()?;
@@ -151,8 +151,9 @@ impl Segmenter {
         })
     }
 
-    /// Stride-4 logits (`classes × h4 × w4`) of an RGB image, computed at the internal size.
-    fn logits_stride4(&self, src: &Rgb, depth: Option<&[f32]>) -> Result<Tensor, SegError> {
+    /// Cell logits (`classes × h × w` at the output stride) of an RGB image, computed at the
+    /// internal size.
+    fn cell_logits(&self, src: &Rgb, depth: Option<&[f32]>) -> Result<Tensor, SegError> {
         let cfg = self.config();
         let (iw, ih) = (cfg.input_width, cfg.input_height);
         let small = if (src.width, src.height) == (iw, ih) {
@@ -168,7 +169,7 @@ impl Segmenter {
                 DeepLabV3Plus::normalise_rgbd(&xs, &d)?
             }
         };
-        let logits = self.model.logits_stride4(&xs, false)?;
+        let logits = self.model.cell_logits(&xs, false)?;
         Ok(logits.squeeze(0)?)
     }
 }

@@ -421,30 +421,42 @@ impl Trainer {
 
     /// Starts a new run (fresh schedule, momentum and progress, these `options`) from the
     /// network of a checkpoint: fine-tuning, e.g. with other class weights, a lower rate or
-    /// (the network is fully convolutional) another internal `input` size, or with a depth
-    /// channel added to an RGB network (`depth`: its stem weights for depth start at zero, so
-    /// the widened network starts out computing exactly what the RGB one did). The network's
-    /// shape otherwise (width, classes, atrous rates) is the checkpoint's.
+    /// with the changes `shape` allows:
+    /// - another internal input size (the network is fully convolutional);
+    /// - a depth channel added to an RGB network (its stem weights for depth start at zero,
+    ///   so the widened network starts out computing exactly what the RGB one did);
+    /// - output stride 2 for a stride-4 network: the [`crate::model::Refine`] stage is added,
+    ///   freshly initialised (its correction starts at zero).
+    ///
+    /// The network's shape otherwise (width, classes, atrous rates) is the checkpoint's.
     pub fn init_from(
         path: &Path,
-        input: (usize, usize),
-        depth: bool,
+        shape: InitShape,
         options: &TrainOptions,
     ) -> Result<Self, SegError> {
         let file = weights::read(path)?;
         checkpoint_progress(path, &file)?;
-        if file.config.depth && !depth {
-            return Err(SegError::BadWeights {
-                what: path.display().to_string(),
-                reason: "a depth network cannot be fine-tuned without depth".into(),
-            });
+        let bad = |reason: &str| SegError::BadWeights {
+            what: path.display().to_string(),
+            reason: reason.into(),
+        };
+        if file.config.depth && !shape.depth {
+            return Err(bad("a depth network cannot be fine-tuned without depth"));
+        }
+        if shape.output_stride > file.config.output_stride {
+            return Err(bad(&format!(
+                "a network of output stride {} cannot be fine-tuned to output stride {}",
+                file.config.output_stride, shape.output_stride
+            )));
         }
         let config = ModelConfig {
-            input_width: input.0,
-            input_height: input.1,
-            depth,
+            input_width: shape.input.0,
+            input_height: shape.input.1,
+            depth: shape.depth,
+            output_stride: shape.output_stride,
             ..file.config.clone()
         };
+        config.validate().map_err(|e| bad(&e))?;
         let mut trainer = Self::new(&config, options)?;
         trainer.load_vars(path, &file)?;
         Ok(trainer)
@@ -461,12 +473,15 @@ impl Trainer {
             .data()
             .lock()
             .map_err(|_| bad("poisoned".into()))?;
+        let adds_refine = self.config.output_stride < file.config.output_stride;
         for (name, var) in vars.iter() {
-            let mut t = file
-                .tensors
-                .get(name)
-                .ok_or_else(|| bad(format!("missing tensor `{name}`")))?
-                .clone();
+            let Some(t) = file.tensors.get(name) else {
+                if adds_refine && name.starts_with(REFINE_PREFIX) {
+                    continue; // the new stage keeps its initialisation
+                }
+                return Err(bad(format!("missing tensor `{name}`")));
+            };
+            let mut t = t.clone();
             if name == STEM_WEIGHT && self.config.depth && !file.config.depth {
                 // RGB stem → RGB-D stem: the depth input's weights start at zero.
                 let (o, _, kh, kw) = t.dims4()?;
@@ -701,6 +716,8 @@ impl Trainer {
 
 /// The first convolution's weights, the only tensor whose shape depends on the input channels.
 const STEM_WEIGHT: &str = "encoder.stem.conv.weight";
+/// Key prefix of the [`crate::model::Refine`] stage's tensors.
+const REFINE_PREFIX: &str = "refine.";
 
 /// The training progress stored in a checkpoint's metadata.
 fn checkpoint_progress(path: &Path, file: &weights::WeightFile) -> Result<Progress, SegError> {
@@ -714,13 +731,35 @@ fn checkpoint_progress(path: &Path, file: &weights::WeightFile) -> Result<Progre
         .and_then(|j| serde_json::from_str(j).map_err(|e| bad(e.to_string())))
 }
 
+/// What [`Trainer::init_from`] may change in a checkpoint's network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct InitShape {
+    /// Internal input size (width, height).
+    pub input: (usize, usize),
+    /// Whether the network reads depth.
+    pub depth: bool,
+    /// Output stride (2 or 4, at most the checkpoint's).
+    pub output_stride: usize,
+}
+
+impl InitShape {
+    /// The fine-tunable part of `config`.
+    pub fn of(config: &ModelConfig) -> Self {
+        Self {
+            input: (config.input_width, config.input_height),
+            depth: config.depth,
+            output_stride: config.output_stride,
+        }
+    }
+}
+
 /// Everything a complete training run needs (what `evade seg train` parses).
 #[derive(Debug, Clone)]
 pub struct TrainRun {
     /// Frame directories or directories of frame directories.
     pub data: Vec<PathBuf>,
     /// Network shape (ignored when resuming: the checkpoint's is used; with `init`, only its
-    /// input size and depth flag are used).
+    /// [`InitShape`] is used).
     pub config: ModelConfig,
     /// Hyper-parameters (when resuming, only `epochs` is taken from here).
     pub options: TrainOptions,
@@ -754,12 +793,7 @@ pub struct TrainSummary {
 pub fn run(job: &TrainRun) -> Result<TrainSummary, SegError> {
     let mut trainer = match (&job.resume, &job.init) {
         (Some(path), _) => Trainer::resume(path, Some(job.options.epochs))?,
-        (None, Some(path)) => Trainer::init_from(
-            path,
-            (job.config.input_width, job.config.input_height),
-            job.config.depth,
-            &job.options,
-        )?,
+        (None, Some(path)) => Trainer::init_from(path, InitShape::of(&job.config), &job.options)?,
         (None, None) => Trainer::new(&job.config, &job.options)?,
     };
     let config = trainer.config.clone();
@@ -906,6 +940,12 @@ mod tests {
             input_height: 32,
             atrous_rates: [1, 2, 3],
             depth: false,
+            output_stride: 4,
+        };
+        let shape = |input: (usize, usize), depth: bool, output_stride: usize| InitShape {
+            input,
+            depth,
+            output_stride,
         };
         let options = TrainOptions {
             epochs: 1,
@@ -937,7 +977,7 @@ mod tests {
             class_weights: ClassWeighting::Uniform,
             ..options.clone()
         };
-        let tuned = Trainer::init_from(&ckpt, (48, 32), false, &fine).unwrap();
+        let tuned = Trainer::init_from(&ckpt, shape((48, 32), false, 4), &fine).unwrap();
         assert_eq!(tuned.progress().epochs_done, 0, "a fresh run");
         assert_eq!(tuned.options(), &fine);
         assert_eq!(
@@ -960,7 +1000,7 @@ mod tests {
             assert_eq!(d.to_scalar::<f32>().unwrap(), 0.0, "{name}");
         }
         // Adding depth widens the stem with zero weights for the new channel.
-        let rgbd = Trainer::init_from(&ckpt, (32, 32), true, &fine).unwrap();
+        let rgbd = Trainer::init_from(&ckpt, shape((32, 32), true, 4), &fine).unwrap();
         let stem = &rgbd.tensors().unwrap()[STEM_WEIGHT];
         assert_eq!(stem.dim(1).unwrap(), 4);
         let rgb_part = stem.narrow(1, 0, 3).unwrap();
@@ -987,11 +1027,32 @@ mod tests {
         let y4 = rgbd.model.forward_t(&x4, false).unwrap();
         let d = (y3 - y4).unwrap().abs().unwrap().max_all().unwrap();
         assert!(d.to_scalar::<f32>().unwrap() < 1e-4);
-        assert!(Trainer::init_from(&dir.join("absent"), (32, 32), true, &fine).is_err());
+        // Output stride 2 adds the refinement stage, whose correction starts at zero: the
+        // network's cells are the stride-4 network's bilinearly upsampled.
+        let fine2 = Trainer::init_from(&ckpt, shape((32, 32), false, 2), &fine).unwrap();
+        let x = tuned
+            .input(samples[1].rgb.clone(), &[], (1, 32, 32))
+            .unwrap();
+        let c4 = tuned.model.cell_logits(&x, false).unwrap();
+        let c2 = fine2.model.cell_logits(&x, false).unwrap();
+        assert_eq!(c4.dims(), &[1, 3, 8, 8]);
+        assert_eq!(c2.dims(), &[1, 3, 16, 16]);
+        let up = crate::model::resize_bilinear(&c4, 16, 16).unwrap();
+        let d = (up - c2).unwrap().abs().unwrap().max_all().unwrap();
+        assert!(d.to_scalar::<f32>().unwrap() < 1e-5);
+        let fine2_ckpt = dir.join("c2.ckpt.safetensors");
+        fine2.save_checkpoint(&fine2_ckpt).unwrap();
+        assert!(Trainer::init_from(&fine2_ckpt, shape((32, 32), false, 2), &fine).is_ok());
+        match Trainer::init_from(&fine2_ckpt, shape((32, 32), false, 4), &fine) {
+            Err(e) => assert!(e.to_string().contains("output stride"), "{e}"),
+            Ok(_) => panic!("a stride-2 network fine-tuned to stride 4"),
+        }
+        assert!(Trainer::init_from(&ckpt, shape((32, 32), false, 3), &fine).is_err());
+        assert!(Trainer::init_from(&dir.join("absent"), shape((32, 32), true, 4), &fine).is_err());
         // An exported (inference) file is no checkpoint.
         let exported = dir.join("w.safetensors");
         trainer.export(&exported, &HashMap::new()).unwrap();
-        assert!(Trainer::init_from(&exported, (32, 32), false, &fine).is_err());
+        assert!(Trainer::init_from(&exported, shape((32, 32), false, 4), &fine).is_err());
         std::fs::remove_dir_all(&dir).ok();
     }
 

@@ -1,7 +1,9 @@
-//! From the network's stride-4 class scores to a class id per full-resolution pixel.
+//! From the network's cell class scores to a class id per full-resolution pixel.
 //!
-//! The decoder predicts at a quarter of the internal resolution: 80×44 cells for a 960×540
-//! frame, one cell per 12×12 pixels. Interpolating the scores bilinearly (DeepLab's own
+//! The decoder predicts at a quarter of the internal resolution (output stride 4; 2 with the
+//! optional refinement stage). The figures below are for the earlier 320×176 network: 80×44
+//! cells for a 960×540 frame, one cell per 12×12 pixels (the shipped 448×256 one has 112×64
+//! cells of about 8.5 pixels). Interpolating the scores bilinearly (DeepLab's own
 //! upsampling) puts every boundary where the interpolated scores cross, which can be up to
 //! half a cell (6 pixels) off the real edge; on the simulated camera's held-out frames even
 //! *perfect* 80×44 labels upsampled that way reach only 0.81 mean IoU, because the small
@@ -17,7 +19,7 @@
 //! would hand it to the wall (on 30 frames the network never saw, the depth term raises the
 //! robot's IoU from 0.76 to 0.82).
 //! With perfect 80×44 labels a 4×4 block reaches 0.965 mean IoU on the same frames; on the
-//! shipped network's scores the 6×6 block gains 0.02 mean IoU over 4×4 (it also outvotes
+//! that network's scores the 6×6 block gains 0.02 mean IoU over 4×4 (it also outvotes
 //! isolated wrong cells of the pixel's colour), 8×8 another 0.004 at 1.3× the cost.
 //!
 //! Pixels whose 36 neighbouring cells all have the same arg-max class take that class without
@@ -29,14 +31,14 @@ use rayon::prelude::*;
 use crate::image::Rgb;
 use crate::model::interpolation_taps;
 
-/// How stride-4 class scores become full-resolution labels.
+/// How the network's cell scores become full-resolution labels.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Upsampling {
     /// Bilinear interpolation of the logits, then arg-max (DeepLab's).
     Bilinear,
     /// Colour-guided joint bilateral upsampling of the softmax probabilities.
     JointBilateral {
-        /// Spatial standard deviation, in stride-4 cells.
+        /// Spatial standard deviation, in cells (of the network's output stride).
         sigma_cells: f32,
         /// Colour standard deviation, in 8-bit RGB units (Euclidean distance).
         sigma_colour: f32,
@@ -49,7 +51,9 @@ pub enum Upsampling {
 impl Default for Upsampling {
     /// The joint bilateral upsampling with the parameters tuned on simulated frames the
     /// network was not trained on (σ 3 cells — nearly flat over the 6×6 block, so colour and
-    /// depth decide —, 8 colour units, 0.1 m).
+    /// depth decide —, 8 colour units, 0.1 m). Re-checked for the 448×256 network on the
+    /// same 30 frames: σ 2–4 cells and 6–10 colour units are within 0.001 mean IoU of these,
+    /// 0.05 m or 0.2 m lose 0.002–0.003.
     fn default() -> Self {
         Self::JointBilateral {
             sigma_cells: 3.0,

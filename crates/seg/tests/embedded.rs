@@ -15,7 +15,8 @@ fn frame_dir() -> &'static Path {
 #[test]
 fn embedded_weights_label_a_held_out_frame() {
     let seg = Segmenter::embedded().expect("shipped weights load");
-    assert_eq!(seg.config().classes, 8);
+    // What `ModelConfig::shipped` (and so the CLI's defaults) documents.
+    assert_eq!(seg.config(), &evade_seg::model::ModelConfig::shipped());
     let img = read_labelled(frame_dir()).expect("test frame");
     let depth = read_depth(frame_dir(), img.rgb.width, img.rgb.height).expect("test depth");
     let pred = seg

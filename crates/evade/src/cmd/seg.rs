@@ -68,8 +68,12 @@ pub struct TrainArgs {
     /// colour image).
     #[arg(long)]
     pub rgb_only: bool,
+    /// Output stride of the class scores: 4 (the paper's) or 2 (a refinement stage after
+    /// DeepLab v3+'s decoder). With --init, 2 adds the stage to a stride-4 network.
+    #[arg(long, default_value_t = ModelConfig::shipped().output_stride)]
+    pub output_stride: usize,
     /// Internal input size `WxH` (frames are resized to it).
-    #[arg(long, default_value = "320x176")]
+    #[arg(long, default_value = "448x256")]
     pub input: String,
     /// Exported inference weights (BatchNorm folded, f16), rewritten after every epoch.
     #[arg(long, default_value = "weights.safetensors")]
@@ -111,7 +115,8 @@ pub struct EvalArgs {
     /// Print JSON instead of tables.
     #[arg(long)]
     pub json: bool,
-    /// From stride-4 scores to pixels: guided (joint bilateral, colour-guided) or bilinear.
+    /// From cell scores to pixels: guided (joint bilateral, colour- and depth-guided; or
+    /// `guided:σcells,σcolour,σdepth`, e.g. `guided:3,8,0.1`) or bilinear.
     #[arg(long, default_value = "guided")]
     pub upsample: String,
 }
@@ -127,7 +132,8 @@ pub struct PredictArgs {
     /// Weights (default: the shipped ones).
     #[arg(long)]
     pub weights: Option<PathBuf>,
-    /// From stride-4 scores to pixels: guided (joint bilateral, colour-guided) or bilinear.
+    /// From cell scores to pixels: guided (joint bilateral, colour- and depth-guided; or
+    /// `guided:σcells,σcolour,σdepth`, e.g. `guided:3,8,0.1`) or bilinear.
     #[arg(long, default_value = "guided")]
     pub upsample: String,
 }
@@ -185,8 +191,12 @@ fn train_cmd(a: &TrainArgs) -> Result<ExitCode> {
         input_width,
         input_height,
         depth: !a.rgb_only,
+        output_stride: a.output_stride,
         ..ModelConfig::shipped()
     };
+    if let Err(e) = config.validate() {
+        bail!("--output-stride {}: {e}", a.output_stride);
+    }
     let options = TrainOptions {
         epochs: a.epochs,
         batch: a.batch,
@@ -296,11 +306,33 @@ fn frame_depth(
     Ok(Some(evade_seg::image::read_depth(dir, width, height)?))
 }
 
+/// `guided`, `guided:σcells,σcolour,σdepth` (the joint bilateral filter's parameters) or
+/// `bilinear`.
 fn upsampling(name: &str) -> Result<Upsampling> {
-    match name {
-        "guided" => Ok(Upsampling::default()),
-        "bilinear" => Ok(Upsampling::Bilinear),
-        other => bail!("--upsample {other}: expected guided or bilinear"),
+    let expected = "expected guided, guided:SIGMA_CELLS,SIGMA_COLOUR,SIGMA_DEPTH or bilinear";
+    match name.split_once(':') {
+        None if name == "guided" => Ok(Upsampling::default()),
+        None if name == "bilinear" => Ok(Upsampling::Bilinear),
+        Some(("guided", params)) => {
+            let values: Vec<f32> = params
+                .split(',')
+                .map(|v| v.trim().parse::<f32>())
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("--upsample {name}: {expected}"))?;
+            match values[..] {
+                [sigma_cells, sigma_colour, sigma_depth]
+                    if values.iter().all(|v| v.is_finite() && *v > 0.0) =>
+                {
+                    Ok(Upsampling::JointBilateral {
+                        sigma_cells,
+                        sigma_colour,
+                        sigma_depth,
+                    })
+                }
+                _ => bail!("--upsample {name}: three positive numbers after `guided:`"),
+            }
+        }
+        _ => bail!("--upsample {name}: {expected}"),
     }
 }
 
