@@ -465,7 +465,8 @@ fn decoder(cfg: &ModelConfig, c_low: usize, vb: VarBuilder) -> Result<Decoder> {
 /// fine-tuning only learns what the finer features add: where, inside a stride-4 cell, the
 /// base ends and the link or the wall begins.
 ///
-/// It costs about a tenth of the network (the stride-2 map has 16 channels in and out).
+/// At width 0.25 and a 320×176 input it adds about 56 M multiply-adds to the network's ~590 M
+/// (the stride-2 map has 24 channels in and 16 out).
 #[derive(Debug, Clone)]
 pub struct Refine {
     skip: ConvBn,
