@@ -439,6 +439,16 @@ impl DepthImage {
         let raw = self.data[v as usize * self.width as usize + u as usize];
         (raw != 0).then(|| f64::from(raw) * self.scale)
     }
+
+    /// The whole image in metres as `f32`, row-major, 0 where there is no reading (what
+    /// `evade-seg`'s depth network reads; computed in `f64` then rounded, as that crate's
+    /// own `depth.png` reader does).
+    pub fn to_metres(&self) -> Vec<f32> {
+        self.data
+            .iter()
+            .map(|&d| (f64::from(d) * self.scale) as f32)
+            .collect()
+    }
 }
 
 /// Per-pixel class ids (see [`crate::labels`]).

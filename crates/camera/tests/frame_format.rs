@@ -348,3 +348,16 @@ fn fuzz_smoke() {
     );
     let _ = CameraError::InvalidArgument(String::new());
 }
+
+#[test]
+fn depth_in_metres_has_zero_for_no_reading() {
+    let depth = DepthImage {
+        width: 3,
+        height: 1,
+        data: vec![0, 1000, 1537],
+        scale: 0.001,
+    };
+    assert_eq!(depth.to_metres(), vec![0.0, 1.0, 1.537]);
+    assert_eq!(depth.metres(0, 0), None);
+    assert_eq!(depth.metres(2, 0), Some(1537.0 * 0.001));
+}

@@ -92,15 +92,7 @@ pub fn perceive(
                          this frame's depth is on a separate sensor's grid"
                     );
                 }
-                let scale = frame.depth.scale as f32;
-                Some(
-                    frame
-                        .depth
-                        .data
-                        .iter()
-                        .map(|&d| f32::from(d) * scale)
-                        .collect::<Vec<f32>>(),
-                )
+                Some(frame.depth.to_metres())
             } else {
                 None
             };

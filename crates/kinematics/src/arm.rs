@@ -7,7 +7,7 @@ use crate::model::{Dh, Joints, RobotModel};
 use crate::pose::Pose;
 use crate::trig::sin_cos_lanes;
 #[cfg(target_arch = "x86_64")]
-use crate::trig::{sin_cos_pd, sin_cos_pd_fma};
+use crate::trig::{madd_pd, sin_cos_pd};
 
 /// A UR arm with its tool: the object FK and IK are asked of.
 #[derive(Clone, Debug, PartialEq)]
@@ -233,7 +233,7 @@ fn flange_at_sse2(dh: &Dh, q: &Joints) -> Pose {
     flange_at_pd::<false>(dh, q)
 }
 
-/// [`flange_at_sse2`] with the FMA `sin_cos` kernel ([`sin_cos_pd_fma`]) and fused
+/// [`flange_at_sse2`] with the FMA `sin_cos` kernel (`sin_cos_pd::<true>`) and fused
 /// multiply–adds in the closed form: the trig values, and so the pose, differ from the
 /// other paths in the last bits (within 1e-15, tested); lanes past the kernel's range take
 /// [`flange_at_portable`] as there.
@@ -252,13 +252,7 @@ fn flange_at_pd<const FUSED: bool>(dh: &Dh, q: &Joints) -> Pose {
     use std::arch::x86_64::*;
     // SAFETY: SSE2 is part of the x86-64 baseline; the FMA kernel runs only with `FUSED`,
     // i.e. inside `flange_at_fma`, which is called only on CPUs with FMA.
-    let kernel = |x| unsafe {
-        if FUSED {
-            sin_cos_pd_fma(x)
-        } else {
-            sin_cos_pd(x)
-        }
-    };
+    let kernel = |x| unsafe { sin_cos_pd::<FUSED>(x) };
     let q23 = q[1] + q[2];
     // SAFETY: as above; `_mm_setr_pd` only builds a register.
     let (s56, c56, ok56) = kernel(unsafe { _mm_setr_pd(q[4], q[5]) });
@@ -284,28 +278,9 @@ fn closed_form_pd<const FUSED: bool>(dh: &Dh, trig: [std::arch::x86_64::__m128d;
     // `FUSED`, which only `flange_at_fma` (compiled for and called on FMA CPUs) passes. The
     // intrinsics only compute on registers (no memory access).
     unsafe {
-        // a·b + c, a·b − c, c − a·b.
-        let madd = |a, b, c| {
-            if FUSED {
-                _mm_fmadd_pd(a, b, c)
-            } else {
-                _mm_add_pd(_mm_mul_pd(a, b), c)
-            }
-        };
-        let msub = |a, b, c| {
-            if FUSED {
-                _mm_fmsub_pd(a, b, c)
-            } else {
-                _mm_sub_pd(_mm_mul_pd(a, b), c)
-            }
-        };
-        let nmadd = |a, b, c| {
-            if FUSED {
-                _mm_fnmadd_pd(a, b, c)
-            } else {
-                _mm_sub_pd(c, _mm_mul_pd(a, b))
-            }
-        };
+        // a·b + c; a·b − c as a·b + (−c) (negation is exact: the same bits as a subtraction).
+        let madd = |a, b, c| madd_pd::<FUSED>(a, b, c);
+        let neg = |v| _mm_xor_pd(v, _mm_set1_pd(-0.0));
         let neg_hi = _mm_setr_pd(0.0, -0.0);
         let lo = |v: __m128d| _mm_unpacklo_pd(v, v);
         let hi = |v: __m128d| _mm_unpackhi_pd(v, v);
@@ -316,18 +291,18 @@ fn closed_form_pd<const FUSED: bool>(dh: &Dh, trig: [std::arch::x86_64::__m128d;
         let n = _mm_xor_pd(_mm_unpackhi_pd(c56, s56), neg_hi);
         let v = _mm_unpackhi_pd(s56, c56);
         let c5n = _mm_mul_pd(c5, n);
-        let a0 = msub(c234, c5n, _mm_mul_pd(s234, v));
+        let a0 = madd(c234, c5n, neg(_mm_mul_pd(s234, v)));
         let a1 = madd(s234, c5n, _mm_mul_pd(c234, v));
         let n2 = _mm_mul_pd(s5, n);
         let r0 = madd(c1b, a0, _mm_mul_pd(s1b, n2));
-        let r1 = msub(s1b, a0, _mm_mul_pd(c1b, n2));
+        let r1 = madd(s1b, a0, neg(_mm_mul_pd(c1b, n2)));
         let cs1 = _mm_unpacklo_pd(c1, s1);
         let sc1 = _mm_xor_pd(_mm_unpacklo_pd(s1, c1), neg_hi);
         let p234 = _mm_unpackhi_pd(c1, s1);
         let az = _mm_mul_pd(_mm_xor_pd(s5, k2(-0.0)), p234);
         let rz = madd(lo(az), cs1, _mm_mul_pd(c5, sc1));
-        let xy = nmadd(
-            k2(dh.d6 * _mm_cvtsd_f64(s56)),
+        let xy = madd(
+            k2(-(dh.d6 * _mm_cvtsd_f64(s56))),
             p234,
             madd(
                 k2(dh.d5),

@@ -46,7 +46,8 @@
 //!   detection, std's cached flag: one branch per call, no measurable cost) it runs an FMA
 //!   build instead: the `sin_cos` reduction and polynomials and the closed form's sums of
 //!   products as explicit `_mm_fmadd_pd` (Rust never contracts `a·b + c`), 3-operand VEX
-//!   code. Its results differ from the other paths in the last bit (≤ 4.5·10⁻¹⁶ on the
+//!   code; the two builds are one generic code whose multiply–adds a `FUSED` flag fuses or
+//!   not (`trig::madd_pd` and its siblings). Its results differ from the other paths in the last bit (≤ 4.5·10⁻¹⁶ on the
 //!   rotation entries and positions in metres; `sin_cos` still ≤ 2 ulp; tested); nothing
 //!   relies on FK being bit-identical to the IK's internal FK check, which compares with
 //!   tolerances. The SSE2 path (x86-64 without FMA) and the portable code (other targets,
@@ -67,22 +68,21 @@
 //! then `taskset -c 1 $CARGO_TARGET_DIR/release/examples/cpu_time fk ik_all`, best of 5; the
 //! first design → the one before the SSE2 FK and the 20-lane IK → SSE2 FK → FMA FK):
 //! TCP FK 123 → 64 → 56 → 44 ns, all link frames 283 → 94 ns, IK with all solutions
-//! 1.81 µs → 528 → 450 ns (FK's FMA step leaves both unchanged). The machine's speed drifts by some 20 % with the load on the
-//! other core: compare builds in alternating runs (the FMA step: three alternations of each
-//! build, SSE2 55.9–57.5 ns, FMA 42.9–44.0 ns with the other core busy, 56.0–56.7 against
-//! 44.0–46.0 ns on the idle machine; a build that only re-encodes the SSE2 path as 3-operand
-//! VEX code, no FMA, gave 54.3–55.3 ns, so the gain is the fused multiply–adds; dropping
-//! the runtime test changed nothing measurable; IK, whose code is unchanged, read 446–450
-//! against 450–454 ns, a code-layout effect).
+//! 1.81 µs → 528 → 450 ns (FK's FMA step leaves both unchanged). The machine's speed drifts
+//! by some 20 % with the load on the other core: compare builds in alternating runs (the FMA
+//! step: three alternations of each build, SSE2 55.9–57.5 ns, FMA 42.9–44.0 ns with the
+//! other core busy, 56.0–56.7 against 44.0–46.0 ns on the idle machine; a build that only
+//! re-encodes the SSE2 path as 3-operand VEX code, no FMA, gave 54.3–55.3 ns, so the gain is
+//! the fused multiply–adds; dropping the runtime test changed nothing measurable; IK, whose
+//! code is unchanged, read 446–450 against 450–454 ns, a code-layout effect).
 //! Both targets are met: IK ≤ 500 ns, FK ≤ 50 ns (on CPUs with FMA; the SSE2 fallback stays
-//! at ~56 ns, some 10 % over, where six
-//! `sin_cos` are ~170 vector operations, about 2/3 of FK). Tried and dropped: an AVX/AVX2
-//! build of FK (slower on this CPU, which splits 256-bit operations; a runtime-dispatched
-//! AVX build of just the SSE2 closed form gained 1–3 ns, within the noise, for another
-//! `unsafe` dispatch), LLVM-vectorised pair formulations of the closed form (no gain),
-//! other orders of the six lanes (±15 %: the order above is the fastest of five). θ4 as
-//! θ234 − θ2 − θ3 costs ~10⁻¹⁵ rad more rounding than `atan2(sin θ4, cos θ4)`, far
-//! below the FK check's tolerance.
+//! at ~56 ns, some 10 % over, where six `sin_cos` are ~170 vector operations, about 2/3 of
+//! FK). Tried and dropped: an AVX/AVX2 build of FK (slower on this CPU, which splits 256-bit
+//! operations; a runtime-dispatched AVX build of just the SSE2 closed form gained 1–3 ns,
+//! within the noise, for another `unsafe` dispatch), LLVM-vectorised pair formulations of
+//! the closed form (no gain), other orders of the six lanes (±15 %: the order above is the
+//! fastest of five). θ4 as θ234 − θ2 − θ3 costs ~10⁻¹⁵ rad more rounding than
+//! `atan2(sin θ4, cos θ4)`, far below the FK check's tolerance.
 
 #![deny(missing_docs)]
 

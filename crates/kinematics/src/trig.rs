@@ -20,8 +20,8 @@
 //! inverse functions in batches. FK uses `sin_cos_pd`, the same kernel written in SSE2
 //! intrinsics, so that its three vectors of (θ, θ') pairs stay in registers for the closed
 //! form. Results are bit-for-bit the same in the scalar, lane and SSE2 versions (tested);
-//! `sin_cos_pd_fma`, FK's kernel on CPUs with FMA, fuses the multiply–adds and so differs in
-//! the last bit, with the same ≤ 2 ulp (tested).
+//! `sin_cos_pd::<true>`, FK's kernel on CPUs with FMA, fuses the multiply–adds and so
+//! differs in the last bit, with the same ≤ 2 ulp (tested).
 
 const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
 // π/2 = PIO2_HI + PIO2_LO, PIO2_HI with 33 significant bits so that k·PIO2_HI is exact.
@@ -147,90 +147,81 @@ fn cold_sin_cos_fixup<const N: usize>(x: &[f64; N], sin: &mut [f64; N], cos: &mu
     }
 }
 
-/// [`sin_cos_kernel`] on the two lanes of an SSE2 vector, written with the intrinsics (the
-/// same operations in the same order: the same values bit for bit) so that FK can keep its
-/// trig values in registers; with whether both lanes are in the kernel's range.
+/// `a·b + c` on SSE2 vectors: one fused multiply–add with `FUSED`, else a product and a sum
+/// (rounded twice). `a·b − c` and `c − a·b` are this with `c` or `a` negated: negation is
+/// exact, so the result is bit for bit a subtraction's (or `fmsub`'s, `fnmadd`'s).
+///
+/// # Safety
+/// With `FUSED` the CPU must have FMA (the caller is compiled for it and runs only there).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-pub(crate) fn sin_cos_pd(
+pub(crate) unsafe fn madd_pd<const FUSED: bool>(
+    a: std::arch::x86_64::__m128d,
+    b: std::arch::x86_64::__m128d,
+    c: std::arch::x86_64::__m128d,
+) -> std::arch::x86_64::__m128d {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is the x86-64 baseline; FMA is the caller's contract.
+    unsafe {
+        if FUSED {
+            _mm_fmadd_pd(a, b, c)
+        } else {
+            _mm_add_pd(_mm_mul_pd(a, b), c)
+        }
+    }
+}
+
+/// [`sin_cos_kernel`] on the two lanes of an SSE2 vector, written with the intrinsics so
+/// that FK can keep its trig values in registers; with whether both lanes are in the
+/// kernel's range.
+///
+/// Without `FUSED`: the same operations in the same order as the scalar kernel (IEEE sums
+/// commute, so the operand order inside a sum does not change a bit), so the same values bit
+/// for bit. With `FUSED`: the reduction's low step, the polynomials and the final sums each
+/// as one `vfmadd` (Rust never contracts `a·b + c` by itself); the values differ in the last
+/// bit (the fused steps round once instead of twice), the accuracy is the same, ≤ 2 ulp
+/// (tested).
+///
+/// # Safety
+/// With `FUSED` the CPU must have FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn sin_cos_pd<const FUSED: bool>(
     x: std::arch::x86_64::__m128d,
 ) -> (std::arch::x86_64::__m128d, std::arch::x86_64::__m128d, bool) {
     use std::arch::x86_64::*;
-    // SAFETY: SSE2 is part of the x86-64 baseline, so every CPU this code runs on has it;
+    // SAFETY (the closure's): FMA only with `FUSED`, this function's contract.
+    let madd = |a, b, c| unsafe { madd_pd::<FUSED>(a, b, c) };
+    // SAFETY: SSE2 is the x86-64 baseline, FMA (only with `FUSED`) the caller's contract;
     // the intrinsics only compute on registers (no memory access).
     unsafe {
         let k2 = |v: f64| _mm_set1_pd(v);
-        let shifted = _mm_add_pd(_mm_mul_pd(x, k2(FRAC_2_PI)), k2(SHIFTER));
+        // A fused x·(2/π) + 1.5·2⁵² may round to the other neighbour of x·(2/π) at a
+        // quadrant boundary; the reduced argument then lies a rounding error outside
+        // [−π/4, π/4], where the kernels are still accurate.
+        let shifted = madd(x, k2(FRAC_2_PI), k2(SHIFTER));
         let quadrant = _mm_castpd_si128(shifted);
         let k = _mm_sub_pd(shifted, k2(SHIFTER));
-        let r = _mm_sub_pd(
-            _mm_sub_pd(x, _mm_mul_pd(k, k2(PIO2_HI))),
-            _mm_mul_pd(k, k2(PIO2_LO)),
-        );
+        // k·PIO2_HI is exact, so the first step is the same value fused or not.
+        let r = madd(k, k2(-PIO2_LO), madd(k, k2(-PIO2_HI), x));
         let z = _mm_mul_pd(r, r);
         let z2 = _mm_mul_pd(z, z);
         let z4 = _mm_mul_pd(z2, z2);
         let poly = |c: [f64; 6]| {
-            let p01 = _mm_add_pd(k2(c[0]), _mm_mul_pd(z, k2(c[1])));
-            let p23 = _mm_add_pd(k2(c[2]), _mm_mul_pd(z, k2(c[3])));
-            let p45 = _mm_add_pd(k2(c[4]), _mm_mul_pd(z, k2(c[5])));
-            _mm_add_pd(_mm_add_pd(p01, _mm_mul_pd(z2, p23)), _mm_mul_pd(z4, p45))
+            let p01 = madd(z, k2(c[1]), k2(c[0]));
+            let p23 = madd(z, k2(c[3]), k2(c[2]));
+            let p45 = madd(z, k2(c[5]), k2(c[4]));
+            madd(z4, p45, madd(z2, p23, p01))
         };
         let ps = poly([S1, S2, S3, S4, S5, S6]);
         let pc = poly([C1, C2, C3, C4, C5, C6]);
-        let s = _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, z), ps));
+        let s = madd(_mm_mul_pd(r, z), ps, r);
         let hz = _mm_mul_pd(k2(0.5), z);
         let w = _mm_sub_pd(k2(1.0), hz);
-        let c = _mm_add_pd(
-            w,
-            _mm_add_pd(_mm_sub_pd(_mm_sub_pd(k2(1.0), w), hz), _mm_mul_pd(z2, pc)),
-        );
+        let c = _mm_add_pd(w, madd(z2, pc, _mm_sub_pd(_mm_sub_pd(k2(1.0), w), hz)));
         let (sin, cos) = select_quadrant(s, c, r, quadrant);
         (sin, cos, sin_cos_pd_in_range(x))
     }
-}
-
-/// [`sin_cos_pd`] with fused multiply–adds: the reduction's low step, the polynomials and
-/// the final sums of the kernel each as one `vfmadd` (Rust never contracts `a·b + c` by
-/// itself). The values differ from [`sin_cos_pd`] in the last bit (the fused steps round
-/// once instead of twice); the accuracy is the same, ≤ 2 ulp (tested). Callers must check
-/// that the CPU has FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "fma")]
-#[inline]
-pub(crate) fn sin_cos_pd_fma(
-    x: std::arch::x86_64::__m128d,
-) -> (std::arch::x86_64::__m128d, std::arch::x86_64::__m128d, bool) {
-    use std::arch::x86_64::*;
-    let k2 = |v: f64| _mm_set1_pd(v);
-    // A fused x·(2/π) + 1.5·2⁵² may round to the other neighbour of x·(2/π) at a quadrant
-    // boundary; the reduced argument then lies a rounding error outside [−π/4, π/4], where
-    // the kernels are still accurate.
-    let shifted = _mm_fmadd_pd(x, k2(FRAC_2_PI), k2(SHIFTER));
-    let quadrant = _mm_castpd_si128(shifted);
-    let k = _mm_sub_pd(shifted, k2(SHIFTER));
-    // k·PIO2_HI is exact, so the first step is the same value as in `sin_cos_pd`.
-    let r = _mm_fnmadd_pd(k, k2(PIO2_LO), _mm_fnmadd_pd(k, k2(PIO2_HI), x));
-    let z = _mm_mul_pd(r, r);
-    let z2 = _mm_mul_pd(z, z);
-    let z4 = _mm_mul_pd(z2, z2);
-    let poly = |c: [f64; 6]| {
-        let p01 = _mm_fmadd_pd(z, k2(c[1]), k2(c[0]));
-        let p23 = _mm_fmadd_pd(z, k2(c[3]), k2(c[2]));
-        let p45 = _mm_fmadd_pd(z, k2(c[5]), k2(c[4]));
-        _mm_fmadd_pd(z4, p45, _mm_fmadd_pd(z2, p23, p01))
-    };
-    let ps = poly([S1, S2, S3, S4, S5, S6]);
-    let pc = poly([C1, C2, C3, C4, C5, C6]);
-    let s = _mm_fmadd_pd(_mm_mul_pd(r, z), ps, r);
-    let hz = _mm_mul_pd(k2(0.5), z);
-    let w = _mm_sub_pd(k2(1.0), hz);
-    let c = _mm_add_pd(
-        w,
-        _mm_fmadd_pd(z2, pc, _mm_sub_pd(_mm_sub_pd(k2(1.0), w), hz)),
-    );
-    let (sin, cos) = select_quadrant(s, c, r, quadrant);
-    (sin, cos, sin_cos_pd_in_range(x))
 }
 
 /// The quadrant selection of [`sin_cos_pd`]: sign of zero, swap and negations by masks.
@@ -495,7 +486,7 @@ mod tests {
             return None;
         }
         // SAFETY: the CPU has FMA (just tested).
-        Some(|x| unsafe { sin_cos_pd_fma(x) })
+        Some(|x| unsafe { sin_cos_pd::<true>(x) })
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -503,7 +494,8 @@ mod tests {
     fn sse2_kernel_is_the_scalar_function() {
         let xs: Vec<f64> = uniform(5).take(20_000).map(|u| (u - 0.5) * 40.0).collect();
         for pair in xs.chunks_exact(2) {
-            let (s, c, ok) = pd_lanes(sin_cos_pd, pair[0], pair[1]);
+            // SAFETY: not fused: SSE2 only.
+            let (s, c, ok) = pd_lanes(|x| unsafe { sin_cos_pd::<false>(x) }, pair[0], pair[1]);
             assert!(ok);
             for i in 0..2 {
                 let (es, ec) = sin_cos(pair[i]);

@@ -167,7 +167,8 @@ pub(crate) fn joint_bilateral_argmax(
         }
         *b = arg.0 as u8;
     }
-    // The 4×4 block of cells a pixel draws on starts at (floor(u) − 1, floor(v) − 1).
+    // The TAPS×TAPS block of cells a pixel draws on starts at (floor(u) − BEFORE,
+    // floor(v) − BEFORE).
     let taps = |n_out: usize, n_in: usize| -> Vec<(isize, [f32; TAPS])> {
         let inv = 1.0 / (2.0 * sigma_cells * sigma_cells);
         (0..n_out)

@@ -124,7 +124,7 @@ pub struct EvalArgs {
 /// `evade seg predict`.
 #[derive(Args, Debug)]
 pub struct PredictArgs {
-    /// The frame directory (its `color.png` is read).
+    /// The frame directory (its `color.png` is read, and `depth.png` for a depth network).
     pub frame_dir: PathBuf,
     /// Output PNG of class ids.
     #[arg(long, default_value = "labels.png")]
