@@ -48,6 +48,9 @@ enum Command {
     Perceive(cmd::perceive::PerceiveArgs),
     /// Estimate the camera's `camera_to_base` from a frame of the robot at known joints.
     Calibrate(cmd::perceive::CalibrateArgs),
+    /// Perception against the ground truth of simulated frames: known cylinders' centre and
+    /// size errors, unknown objects' covered volume, obstacles where there is none.
+    PerceiveEval(cmd::perceive::PerceiveEvalArgs),
     /// The whole system on the embedded default: simulated cell, camera and controller; the
     /// seed's three validation scenes plus one where an object appears mid-motion.
     Demo(cmd::demo::DemoArgs),
@@ -82,6 +85,7 @@ fn main() -> ExitCode {
         Command::Robot(c) => cmd::robot::robot(c),
         Command::Perceive(a) => cmd::perceive::perceive_cmd(a),
         Command::Calibrate(a) => cmd::perceive::calibrate_cmd(a),
+        Command::PerceiveEval(a) => cmd::perceive::perceive_eval_cmd(a),
     };
     match result {
         Ok(code) => code,

@@ -125,3 +125,55 @@ fn bad_frames_exit_2_with_a_message() {
     assert_eq!(o.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `evade perceive-eval` on a small simulated dataset: every recogniser is scored, the
+/// summary counts what it should, and a directory without frames is a clear error.
+#[test]
+fn perceive_eval_scores_a_dataset() {
+    let dir = std::env::temp_dir().join(format!("evade-cli-perceive-eval-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let data = dir.join("data");
+    let o = evade(&[
+        "sim",
+        "dataset",
+        "--count",
+        "3",
+        "--seed",
+        "9",
+        "--half",
+        "--out",
+        s(&data),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for recogniser in ["colour", "truth-labels"] {
+        let o = evade(&[
+            "perceive-eval",
+            "--data",
+            s(&data),
+            "--recogniser",
+            recogniser,
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+        let summary = &v["summary"];
+        assert_eq!(summary["frames"], 3, "{v}");
+        let frames = v["frames"].as_array().expect("frames");
+        let objects: u64 = frames
+            .iter()
+            .map(|f| f["score"]["objects"].as_u64().expect("objects"))
+            .sum();
+        let measured = summary["known"]["measured"].as_u64().expect("known")
+            + summary["unknown"]["measured"].as_u64().expect("unknown")
+            + summary["unmeasured_objects"].as_u64().expect("unmeasured");
+        assert_eq!(measured, objects, "{v}");
+        assert!(summary["known"]["within_1cm"].as_u64() <= summary["known"]["measured"].as_u64());
+    }
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).expect("dir");
+    let o = evade(&["perceive-eval", "--data", s(&empty)]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("empty") && err.contains("truth.json"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -234,6 +234,11 @@ pub fn fit_upright_cylinder(
     // Silhouette width across the view.
     let mut a: Vec<f64> = side.iter().map(|p| p.dot(across)).collect();
     let width = quantile(&mut a, 0.998)? - quantile(&mut a, 0.002)?;
+    // The circle fits iterate over the points; an evenly strided subset of at most
+    // `MAX_CIRCLE_POINTS` gives the same circle to well under a millimetre (the centre's
+    // noise falls with the square root of the count) at a fraction of the cost.
+    let stride = side.len().div_ceil(MAX_CIRCLE_POINTS);
+    let side: Vec<DVec2> = side.into_iter().step_by(stride).collect();
     let distance = (mean - viewpoint.truncate()).length();
     let r_width = 0.5 * (width + distance * pixel_angle);
     let free = fit_circle_algebraic(&side).map(|c| {
@@ -280,6 +285,9 @@ pub fn fit_upright_cylinder(
         points: points.len(),
     })
 }
+
+/// Most side points the circle fits of [`fit_upright_cylinder`] use.
+const MAX_CIRCLE_POINTS: usize = 1500;
 
 /// A box standing upright, rotated about z by `yaw`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

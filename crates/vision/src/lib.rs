@@ -25,6 +25,9 @@
 //! - [`overlay`]: the seed-style segmentation overlay with projected obstacle outlines.
 //! - [`calibrate`]: `base_from_camera` from a frame of the robot at known joints, by fitting
 //!   the robot's sphere model to its depth points.
+//! - [`score`]: reported obstacles scored against the objects really there (centre and size
+//!   errors of the known cylinders, covered volume, false obstacles), for tests and
+//!   `evade perceive-eval`.
 //!
 //! What it is NOT: a segmenter (the CNN lives in `evade-seg` and hands this crate a label
 //! image), a frame reader (that is `evade-camera`), or a collision checker (obstacles become
@@ -49,6 +52,7 @@ pub mod memory;
 pub mod obstacle;
 pub mod overlay;
 pub mod pipeline;
+pub mod score;
 pub mod shadow;
 pub mod structure;
 pub mod voxel;

@@ -169,8 +169,14 @@ impl Obstacle {
     /// Whether a base-frame point lies inside the obstacle (grown by `margin`).
     pub fn contains(&self, p: DVec3, margin: f64) -> bool {
         let c = DVec3::from_array(self.center);
-        let base_from_shape = evade_kinematics::Pose::from_rpy(self.center, self.rpy);
-        let local = base_from_shape.inverse().transform_point(p);
+        // Upright shapes (every fitted cylinder) need no rotation.
+        let local = if self.rpy == [0.0; 3] {
+            p - c
+        } else {
+            evade_kinematics::Pose::from_rpy(self.center, self.rpy)
+                .inverse()
+                .transform_point(p)
+        };
         match self.shape {
             ShapeKind::Cylinder => {
                 let (r, h) = (self.radius.unwrap_or(0.0), self.height.unwrap_or(0.0));

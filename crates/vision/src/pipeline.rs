@@ -449,61 +449,64 @@ pub fn perceive(
         pixel_angle: 1.0 / frame.camera.fx.max(frame.camera.fy),
         cfg,
     };
-    if known_ids == [BAND] {
-        // Fits are independent: run them in parallel, apply them in instance order.
-        let instances = ctx.instances(&known_pixels[0], 1);
-        let fits: Vec<Option<(&KnownObject, Obstacle)>> = instances
+    let ctx = &ctx;
+    let fits: Vec<KnownFit> = if known_ids == [BAND] {
+        // Fits are independent: run them in parallel, collected in instance order.
+        ctx.instances(&known_pixels[0], 1)
+            .into_par_iter()
+            .flat_map_iter(|inst| ctx.fit_split(inst, SPLIT_DEPTH, &|i| ctx.fit_by_size(i)))
+            .collect()
+    } else {
+        let mut fits: Vec<KnownFit> = cfg
+            .known
             .par_iter()
-            .map(|inst| ctx.fit_by_size(inst))
+            .zip(known_pixels.par_iter())
+            .flat_map(|(obj, pix)| {
+                ctx.instances(pix, obj.min_points)
+                    .into_par_iter()
+                    .flat_map_iter(move |inst| {
+                        ctx.fit_split(inst, SPLIT_DEPTH, &|i| {
+                            ctx.fit(i, obj, obj.radius).map(|o| (obj, o))
+                        })
+                    })
+            })
             .collect();
-        for (inst, fit) in instances.iter().zip(fits) {
-            if let Some((obj, o)) = fit {
-                for &i in &inst.pixels {
-                    classes[i as usize] = obj.class_id;
-                }
-                obstacles.push(o);
-            } else {
-                for &i in &inst.pixels {
-                    classes[i as usize] = Class::Background.id();
-                }
-            }
+        ctx.merge_interpenetrating(&mut fits);
+        fits
+    };
+    // A fitted instance's pixels take its class (label-free: the class by size; with labels:
+    // the class decided for the whole instance).
+    for f in &fits {
+        for &i in &f.instance.pixels {
+            classes[i as usize] = f.object.class_id;
         }
+    }
+    obstacles.extend(fits.iter().map(|f| f.obstacle.clone()));
+    // Known-object pixels that no fit explains (an instance that fitted nothing, specks, a
+    // part the fitted shape leaves out) are ordinary candidates: nothing seen is dropped.
+    let extra: Vec<u32> = known_pixels
+        .par_iter()
+        .flat_map_iter(|pix| pix.iter().copied())
+        .filter(|&i| {
+            let p = cloud.points[i as usize].as_dvec3();
+            !fits
+                .iter()
+                .any(|f| f.obstacle.contains(p, cfg.known_margin))
+        })
+        .collect();
+    if known_ids == [BAND] {
         // Branch-free, so it vectorises.
         let background = Class::Background.id();
         for c in classes.iter_mut() {
             *c = if *c == BAND { background } else { *c };
         }
-        // Band pixels that belong to no known object are ordinary candidates.
-        let fitted: Vec<bool> = known_pixels[0]
-            .iter()
-            .map(|&i| classes[i as usize] != Class::Background.id())
-            .collect();
-        let extra: Vec<u32> = known_pixels[0]
-            .iter()
-            .zip(&fitted)
-            .filter(|(_, f)| !**f)
-            .map(|(i, _)| *i)
-            .collect();
-        if !extra.is_empty() {
-            let more = downsample(&cloud.points, None, Some(&extra), cfg.voxel_size as f32);
-            let base = grid.len();
-            grid = merge_grids(grid, more);
-            kept.extend((base..grid.len()).filter(|&i| !structure.is_structure(grid.points[i])));
-        }
-    } else {
-        // Objects and their instances are fitted in parallel, collected in order.
-        let fitted: Vec<Vec<Obstacle>> = cfg
-            .known
-            .par_iter()
-            .zip(known_pixels.par_iter())
-            .map(|(obj, pix)| {
-                ctx.instances(pix, obj.min_points)
-                    .par_iter()
-                    .filter_map(|inst| ctx.fit(inst, obj, obj.radius))
-                    .collect()
-            })
-            .collect();
-        obstacles.extend(fitted.into_iter().flatten());
+    }
+    if !extra.is_empty() {
+        let more = downsample(&cloud.points, None, Some(&extra), cfg.voxel_size as f32);
+        let base = grid.len();
+        grid = merge_grids(grid, more);
+        kept.extend((base..grid.len()).filter(|&i| !structure.is_structure(grid.points[i])));
+        candidates.extend(extra);
     }
     // Candidate cells inside a fitted known object are part of it (edge pixels the
     // recogniser missed).
@@ -700,6 +703,25 @@ struct Instance {
     points: Vec<DVec3>,
 }
 
+/// A fitted known object: what it is, the instance it was fitted to, the obstacle.
+struct KnownFit<'a> {
+    object: &'a KnownObject,
+    instance: Instance,
+    obstacle: Obstacle,
+}
+
+/// How many times an instance may be halved when one fit does not explain it (up to
+/// 2^`SPLIT_DEPTH` touching objects of one class).
+const SPLIT_DEPTH: usize = 2;
+
+/// A point farther than this outside a fitted cylinder is not explained by it (the fit
+/// describes the visible surface: side and cap points lie on it within the depth noise).
+const EXPLAIN_MARGIN: f64 = 0.015;
+
+/// Two fitted cylinders whose horizontal overlap is deeper than this are one object (two
+/// solids cannot interpenetrate): an instance whose pixels were given two classes.
+const INTERPENETRATION: f64 = 0.02;
+
 struct FitContext<'a> {
     cloud: &'a OrganisedCloud,
     structure: &'a StructureFilter,
@@ -708,7 +730,7 @@ struct FitContext<'a> {
     cfg: &'a PerceptionConfig,
 }
 
-impl FitContext<'_> {
+impl<'a> FitContext<'a> {
     /// Splits pixels into spatial instances (clusters on the voxel grid), dropping structure
     /// points, instances under `min_points` and specks under a twentieth of the largest.
     fn instances(&self, pixels: &[u32], min_points: usize) -> Vec<Instance> {
@@ -817,9 +839,131 @@ impl FitContext<'_> {
         ))
     }
 
-    /// Label-free: which known object an instance is, by its visible width (across the view)
-    /// and height, then the fit with that object's radius.
-    fn fit_by_size(&self, inst: &Instance) -> Option<(&KnownObject, Obstacle)> {
+    /// Fits an instance with `fit`. When the fit leaves more than a tenth of the instance's
+    /// points unexplained — two touching objects of one class form one instance, and one
+    /// cylinder fitted across both covers neither — the instance is halved across its
+    /// horizontal extent (2-means on x, y) and each half is fitted the same way, up to `depth`
+    /// times; the halves are kept when they leave at most half as many points unexplained.
+    fn fit_split<'s>(
+        &'s self,
+        inst: Instance,
+        depth: usize,
+        fit: &(dyn Fn(&Instance) -> Option<(&'a KnownObject, Obstacle)> + Sync),
+    ) -> Vec<KnownFit<'a>> {
+        let whole = fit(&inst);
+        let left = whole
+            .as_ref()
+            .map_or(inst.points.len(), |(_, o)| unexplained(&inst.points, o));
+        let n = inst.points.len();
+        if left * 10 <= n || depth == 0 {
+            return whole
+                .map(|(object, obstacle)| KnownFit {
+                    object,
+                    instance: inst,
+                    obstacle,
+                })
+                .into_iter()
+                .collect();
+        }
+        let Some((a, b)) = halve(&inst) else {
+            return whole
+                .map(|(object, obstacle)| KnownFit {
+                    object,
+                    instance: inst,
+                    obstacle,
+                })
+                .into_iter()
+                .collect();
+        };
+        let mut parts = self.fit_split(a, depth - 1, fit);
+        parts.extend(self.fit_split(b, depth - 1, fit));
+        let left_parts = inst
+            .points
+            .iter()
+            .filter(|p| {
+                !parts
+                    .iter()
+                    .any(|f| f.obstacle.contains(**p, EXPLAIN_MARGIN))
+            })
+            .count();
+        tracing::debug!(
+            points = n,
+            unexplained_whole = left,
+            unexplained_parts = left_parts,
+            parts = parts.len(),
+            "instance not explained by one fit: halved"
+        );
+        if !parts.is_empty() && left_parts * 2 <= left {
+            parts
+        } else {
+            whole
+                .map(|(object, obstacle)| KnownFit {
+                    object,
+                    instance: inst,
+                    obstacle,
+                })
+                .into_iter()
+                .collect()
+        }
+    }
+
+    /// Merges fitted objects of different classes that interpenetrate (one object whose
+    /// pixels the segmentation split between two classes, e.g. a mahogany cylinder half
+    /// taken for the orange one): their instances are joined and the joined instance is
+    /// fitted as the one of their classes its measured size matches best (as
+    /// [`FitContext::fit_by_size`]), else as the class of most of its points.
+    fn merge_interpenetrating(&self, fits: &mut Vec<KnownFit<'a>>) {
+        let overlap = |a: &Obstacle, b: &Obstacle| {
+            let (Some(ra), Some(rb), Some(ha), Some(hb)) = (a.radius, b.radius, a.height, b.height)
+            else {
+                return false;
+            };
+            let (ca, cb) = (DVec3::from_array(a.center), DVec3::from_array(b.center));
+            (ca.truncate() - cb.truncate()).length() < ra + rb - INTERPENETRATION
+                && (ca.z - cb.z).abs() < 0.5 * (ha + hb)
+        };
+        // Each merge removes a fit, so this ends.
+        'search: loop {
+            for i in 0..fits.len() {
+                for j in i + 1..fits.len() {
+                    if std::ptr::eq(fits[i].object, fits[j].object)
+                        || !overlap(&fits[i].obstacle, &fits[j].obstacle)
+                    {
+                        continue;
+                    }
+                    let b = fits.swap_remove(j);
+                    let a = fits.swap_remove(i);
+                    let majority = if a.instance.points.len() >= b.instance.points.len() {
+                        a.object
+                    } else {
+                        b.object
+                    };
+                    let candidates = [a.object, b.object];
+                    let mut joined = a.instance;
+                    joined.pixels.extend(b.instance.pixels);
+                    joined.points.extend(b.instance.points);
+                    let object = self.class_by_size(&joined, &candidates).unwrap_or(majority);
+                    tracing::debug!(
+                        classes = ?[a.object.label.name(), b.object.label.name()],
+                        chosen = object.label.name(),
+                        "interpenetrating fits merged"
+                    );
+                    if let Some(obstacle) = self.fit(&joined, object, object.radius) {
+                        fits.push(KnownFit {
+                            object,
+                            instance: joined,
+                            obstacle,
+                        });
+                    }
+                    continue 'search;
+                }
+            }
+            break;
+        }
+    }
+
+    /// The visible width (across the view) and height of an instance.
+    fn measured_size(&self, inst: &Instance) -> Option<(f64, f64)> {
         let (support, low) = self.bottom(inst);
         let mut z: Vec<f64> = inst.points.iter().map(|p| p.z).collect();
         let top = crate::fit::quantile(&mut z, 0.995)?;
@@ -833,10 +977,20 @@ impl FitContext<'_> {
             .map(|p| p.truncate().dot(across))
             .collect();
         let width = crate::fit::quantile(&mut a, 0.99)? - crate::fit::quantile(&mut a, 0.01)?;
-        let obj = self
-            .cfg
-            .known
+        Some((width, height))
+    }
+
+    /// Of `candidates`, the known object whose radius and height match the instance's
+    /// measured size best, if any matches at all.
+    fn class_by_size(
+        &self,
+        inst: &Instance,
+        candidates: &[&'a KnownObject],
+    ) -> Option<&'a KnownObject> {
+        let (width, height) = self.measured_size(inst)?;
+        let obj = candidates
             .iter()
+            .copied()
             .filter(|k| inst.points.len() >= k.min_points)
             .map(|k| {
                 let dw = k.radius.map_or(0.0, |r| (width - 2.0 * r) / (2.0 * r));
@@ -852,8 +1006,84 @@ impl FitContext<'_> {
             height,
             "recognised by size"
         );
+        Some(obj)
+    }
+
+    /// Label-free: which known object an instance is, by its visible width (across the view)
+    /// and height, then the fit with that object's radius.
+    fn fit_by_size(&self, inst: &Instance) -> Option<(&'a KnownObject, Obstacle)> {
+        let known: Vec<&'a KnownObject> = self.cfg.known.iter().collect();
+        let obj = self.class_by_size(inst, &known)?;
         self.fit(inst, obj, obj.radius).map(|o| (obj, o))
     }
+}
+
+/// How many of `points` lie farther than [`EXPLAIN_MARGIN`] outside `fitted`.
+fn unexplained(points: &[DVec3], fitted: &Obstacle) -> usize {
+    points
+        .iter()
+        .filter(|p| !fitted.contains(**p, EXPLAIN_MARGIN))
+        .count()
+}
+
+/// Halves an instance by 2-means on the points' horizontal positions (seeded with the point
+/// farthest from the mean and the point farthest from that one); `None` when a half would
+/// hold under a tenth of the points (not two objects side by side).
+fn halve(inst: &Instance) -> Option<(Instance, Instance)> {
+    let xy: Vec<glam::DVec2> = inst.points.iter().map(|p| p.truncate()).collect();
+    let n = xy.len();
+    if n < 20 {
+        return None;
+    }
+    let mean = xy.iter().copied().sum::<glam::DVec2>() / n as f64;
+    let far = |from: glam::DVec2| {
+        xy.iter().copied().max_by(|a, b| {
+            a.distance_squared(from)
+                .total_cmp(&b.distance_squared(from))
+        })
+    };
+    let mut ca = far(mean)?;
+    let mut cb = far(ca)?;
+    let mut side = vec![false; n];
+    for _ in 0..10 {
+        for (s, p) in side.iter_mut().zip(&xy) {
+            *s = p.distance_squared(cb) < p.distance_squared(ca);
+        }
+        let (mut sa, mut sb, mut na, mut nb) =
+            (glam::DVec2::ZERO, glam::DVec2::ZERO, 0usize, 0usize);
+        for (s, p) in side.iter().zip(&xy) {
+            if *s {
+                sb += *p;
+                nb += 1;
+            } else {
+                sa += *p;
+                na += 1;
+            }
+        }
+        if na == 0 || nb == 0 {
+            return None;
+        }
+        ca = sa / na as f64;
+        cb = sb / nb as f64;
+    }
+    let nb = side.iter().filter(|s| **s).count();
+    if nb * 10 < n || (n - nb) * 10 < n {
+        return None;
+    }
+    let mut a = Instance {
+        pixels: Vec::with_capacity(n - nb),
+        points: Vec::with_capacity(n - nb),
+    };
+    let mut b = Instance {
+        pixels: Vec::with_capacity(nb),
+        points: Vec::with_capacity(nb),
+    };
+    for ((s, &px), &p) in side.iter().zip(&inst.pixels).zip(&inst.points) {
+        let dst = if *s { &mut b } else { &mut a };
+        dst.pixels.push(px);
+        dst.points.push(p);
+    }
+    Some((a, b))
 }
 
 #[cfg(test)]

@@ -6,10 +6,11 @@ use evade_camera::scenario::{
     validation_3,
 };
 use evade_camera::{Frame, RenderOptions};
-use evade_geometry::{Object, Scene, Shape};
+use evade_geometry::Scene;
 use evade_kinematics::Joints;
+use evade_vision::score::{ScoreConfig, TruthItem, score_frame};
 use evade_vision::{
-    ObstacleLabel, Perception, PerceptionConfig, PreparedFrame, ShapeKind, perceive, robot_spheres,
+    ObstacleLabel, Perception, PerceptionConfig, PreparedFrame, perceive, robot_spheres,
     static_boxes,
 };
 use glam::DVec3;
@@ -41,114 +42,64 @@ fn run(scene: &Scene, q: &Joints, frame: &Frame, labels: bool) -> Perception {
     perceive(&prepared.view(), &spheres, &cfg).expect("perceive")
 }
 
-fn movable(scene: &Scene) -> Vec<&Object> {
-    scene
+/// Known cylinders within 1 cm (centre, diameter, height); every unknown object ≥ 95 %
+/// covered; no obstacle near no object; as many obstacles as objects at most.
+fn check(scene: &Scene, p: &Perception, what: &str) {
+    let truth: Vec<TruthItem> = scene
         .objects
         .iter()
-        .filter(|o| !matches!(o.label.as_deref(), Some("table" | "wall")))
-        .collect()
+        .map(|object| TruthItem {
+            object,
+            visible_pixels: None,
+        })
+        .collect();
+    check_items(&truth, DVec3::ZERO, 1.0, p, what)
 }
 
-/// Known cylinders within 1 cm (centre, diameter, height); every unknown object ≥ 95 %
-/// covered; as many obstacles as objects.
-fn check(scene: &Scene, p: &Perception, what: &str) {
-    check_some(scene, scene, p, what)
-}
-
-/// As [`check`], measuring only the objects of `measured` (a subset of `scene`'s).
-fn check_some(scene: &Scene, measured: &Scene, p: &Perception, what: &str) {
-    let objects = movable(measured);
+/// As [`check`], for objects whose visible pixel counts are known (the too hidden ones are
+/// not measured), seen from `viewpoint` with focal length `fx`.
+fn check_items(truth: &[TruthItem], viewpoint: DVec3, fx: f64, p: &Perception, what: &str) {
+    let cfg = ScoreConfig::default();
     let obstacles = &p.obstacles.obstacles;
-    for o in &objects {
-        let label = o.label.as_deref().unwrap_or("unknown");
-        match (label, &o.shape) {
-            ("obj1" | "obj2", Shape::Cylinder { radius, height }) => {
-                let want = if label == "obj1" {
-                    ObstacleLabel::Obj1
-                } else {
-                    ObstacleLabel::Obj2
-                };
-                let truth = o.pose.translation;
-                let found = obstacles
-                    .iter()
-                    .filter(|b| b.label == want && b.shape == ShapeKind::Cylinder)
-                    .min_by(|a, b| {
-                        let d = |x: &evade_vision::Obstacle| {
-                            (DVec3::from_array(x.center) - truth).length()
-                        };
-                        d(a).total_cmp(&d(b))
-                    })
-                    .unwrap_or_else(|| panic!("{what}: {} not found in {obstacles:#?}", o.name));
-                let err = (DVec3::from_array(found.center) - truth).length();
-                let d_err = (2.0 * found.radius.unwrap() - 2.0 * radius).abs();
-                let h_err = (found.height.unwrap() - height).abs();
-                eprintln!(
-                    "{what}: {}: centre error {:.4} m, diameter error {:.4} m, height error {:.4} m",
-                    o.name, err, d_err, h_err
-                );
-                assert!(
-                    err <= 0.01,
-                    "{what}: {} centre off by {err:.4} m: {found:?}",
-                    o.name
-                );
-                assert!(
-                    d_err <= 0.01 && h_err <= 0.01,
-                    "{what}: {} size off: {found:?} vs r {radius} h {height}",
-                    o.name
-                );
-            }
-            _ => {
-                let cover = coverage(o, obstacles);
-                eprintln!(
-                    "{what}: {}: {:.1} % of its volume inside obstacles",
-                    o.name,
-                    100.0 * cover
-                );
-                assert!(
-                    cover >= 0.95,
-                    "{what}: unknown {} only {:.1} % covered",
-                    o.name,
-                    100.0 * cover
-                );
-            }
-        }
+    let s = score_frame(truth, obstacles, viewpoint, fx, &cfg);
+    for k in &s.known {
+        eprintln!(
+            "{what}: {}: centre error {:?} m, diameter error {:?} m, height error {:?} m",
+            k.name, k.centre_error, k.diameter_error, k.height_error
+        );
+        assert!(
+            k.within(cfg.known_tolerance),
+            "{what}: {} not within 1 cm: {k:?} in {obstacles:#?}",
+            k.name
+        );
     }
-    // No obstacle where there is none: every obstacle touches an object.
-    let objects = movable(scene);
-    for b in obstacles {
-        let c = DVec3::from_array(b.center);
-        let near = objects.iter().any(|o| o.signed_distance(c) < 0.2);
-        assert!(near, "{what}: obstacle where there is none: {b:?}");
+    for u in &s.unknown {
+        eprintln!(
+            "{what}: {}: {:.1} % of its volume inside obstacles",
+            u.name,
+            100.0 * u.coverage
+        );
+        assert!(
+            u.coverage >= cfg.min_coverage,
+            "{what}: unknown {} only {:.1} % covered",
+            u.name,
+            100.0 * u.coverage
+        );
     }
     assert!(
-        obstacles.len() <= objects.len(),
-        "{what}: {} obstacles for {} objects: {obstacles:#?}",
-        obstacles.len(),
-        objects.len()
+        s.false_obstacles.is_empty(),
+        "{what}: obstacles where there is none: {:?}",
+        s.false_obstacles
+            .iter()
+            .map(|&i| &obstacles[i])
+            .collect::<Vec<_>>()
     );
-}
-
-/// Fraction of a grid of points inside the object that lies inside some obstacle.
-fn coverage(o: &Object, obstacles: &[evade_vision::Obstacle]) -> f64 {
-    let r = o.shape.bounding_radius();
-    let c = o.pose.translation;
-    let step = 0.01;
-    let n = (r / step).ceil() as i32;
-    let (mut inside, mut covered) = (0usize, 0usize);
-    for i in -n..=n {
-        for j in -n..=n {
-            for k in -n..=n {
-                let p = c + DVec3::new(i as f64, j as f64, k as f64) * step + DVec3::splat(0.0025);
-                if o.signed_distance(p) < -0.002 {
-                    inside += 1;
-                    if obstacles.iter().any(|b| b.contains(p, 0.0)) {
-                        covered += 1;
-                    }
-                }
-            }
-        }
-    }
-    covered as f64 / inside.max(1) as f64
+    assert!(
+        s.obstacles <= s.objects,
+        "{what}: {} obstacles for {} objects: {obstacles:#?}",
+        s.obstacles,
+        s.objects
+    );
 }
 
 #[test]
@@ -220,26 +171,30 @@ fn random_layouts_with_labels() {
             &s.camera,
             &s.options,
         );
-        // Objects the camera barely sees (hidden behind others) cannot be measured; drop
-        // those under a third of their unoccluded pixel count from the check.
-        let mut scene = s.scene.clone();
-        scene.objects.retain(|o| {
-            let t = truth.objects.iter().find(|t| t.name == o.name);
-            let seen = t.map_or(0, |t| t.visible_pixels) as f64;
-            let full = expected_pixels(o, &s.camera);
-            matches!(o.label.as_deref(), Some("table" | "wall")) || seen >= full / 3.0
-        });
+        // Objects the camera barely sees (hidden behind others) cannot be measured: the
+        // score leaves out those under a third of their unoccluded pixel count.
+        let items: Vec<TruthItem> = s
+            .scene
+            .objects
+            .iter()
+            .map(|object| TruthItem {
+                object,
+                visible_pixels: truth
+                    .objects
+                    .iter()
+                    .find(|t| t.name == object.name)
+                    .map(|t| t.visible_pixels),
+            })
+            .collect();
         let p = run(&s.scene, &s.joints, &frame, true);
-        check_some(&s.scene, &scene, &p, &format!("random {seed}"));
+        check_items(
+            &items,
+            s.camera.base_from_camera.translation,
+            s.camera.fx,
+            &p,
+            &format!("random {seed}"),
+        );
     }
-}
-
-/// Rough pixel count of an object's silhouette without occlusion.
-fn expected_pixels(o: &Object, camera: &evade_camera::CameraInfo) -> f64 {
-    let d = (o.pose.translation - camera.base_from_camera.translation).length();
-    let r = o.shape.bounding_radius();
-    let px = camera.fx * r / d;
-    2.0 * px * px
 }
 
 #[test]
@@ -326,4 +281,65 @@ fn run_prepared(scene: &Scene, q: &Joints, prepared: &PreparedFrame) -> Percepti
         ..PerceptionConfig::default()
     };
     perceive(&prepared.view(), &robot_spheres(&body, q), &cfg).expect("perceive")
+}
+
+/// Validation 2 with a second orange cylinder 1 cm beside the first: one instance of one
+/// class holds two objects, and one cylinder fitted across both would cover neither.
+#[test]
+fn touching_cylinders_of_one_class_are_two_obstacles() {
+    let mut scene = validation_2();
+    let first = scene
+        .objects
+        .iter()
+        .find(|o| o.label.as_deref() == Some("obj1"))
+        .expect("obj1")
+        .clone();
+    let mut second = first.clone();
+    second.name = "second_orange_cylinder".into();
+    second.pose.translation.x += 0.17;
+    scene.objects.push(second);
+    let q = scene.start.expect("start");
+    let frame = render(&scene, &q, 14);
+    for (labels, what) in [(true, "touching labels"), (false, "touching label-free")] {
+        let p = run(&scene, &q, &frame, labels);
+        check(&scene, &p, what);
+        let orange = p
+            .obstacles
+            .obstacles
+            .iter()
+            .filter(|o| o.label == ObstacleLabel::Obj1)
+            .count();
+        assert_eq!(orange, 2, "{what}: {:#?}", p.obstacles);
+    }
+}
+
+/// Validation 2 with the left half of the mahogany cylinder's pixels labelled as the orange
+/// one (a segmenter's mistake): the two fits interpenetrate, so they are one object, and its
+/// size says which.
+#[test]
+fn one_cylinder_labelled_with_two_classes_is_one_obstacle() {
+    let scene = validation_2();
+    let q = scene.start.expect("start");
+    let mut frame = render(&scene, &q, 15);
+    let labels = frame.labels.as_mut().expect("labels");
+    let w = labels.width as usize;
+    let obj2: Vec<usize> = (0..labels.data.len())
+        .filter(|&i| labels.data[i] == 2)
+        .collect();
+    assert!(
+        obj2.len() > 200,
+        "obj2 barely visible: {} pixels",
+        obj2.len()
+    );
+    let (lo, hi) = obj2.iter().fold((usize::MAX, 0), |(lo, hi), &i| {
+        (lo.min(i % w), hi.max(i % w))
+    });
+    let mid = (lo + hi) / 2;
+    for &i in &obj2 {
+        if i % w < mid {
+            labels.data[i] = 1;
+        }
+    }
+    let p = run(&scene, &q, &frame, true);
+    check(&scene, &p, "split labels");
 }

@@ -336,3 +336,268 @@ pub fn bench_perceive(a: &BenchPerceiveArgs) -> Result<ExitCode> {
 fn rayon_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
+
+/// Which recogniser `evade perceive-eval` runs before the geometric stages.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EvalRecogniser {
+    /// The label-free recogniser (hue band and size), as `evade perceive` without --labels.
+    Colour,
+    /// The shipped segmentation network (or --weights), as `evade demo`.
+    Cnn,
+    /// The frame's ground-truth `labels.png`: the geometric stages with perfect segmentation.
+    TruthLabels,
+}
+
+/// `evade perceive-eval`.
+#[derive(Args, Debug)]
+pub struct PerceiveEvalArgs {
+    /// Simulated frame directories (with `truth.json`), or directories holding them.
+    #[arg(long, num_args = 1.., required = true)]
+    data: Vec<PathBuf>,
+    /// What classifies the pixels.
+    #[arg(long, value_enum, default_value = "colour")]
+    recogniser: EvalRecogniser,
+    /// Segmentation weights for `--recogniser cnn` (default: the shipped ones).
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Scene giving the robot and the static cell (table, wall): a built-in name or a scene
+    /// file.
+    #[arg(long, default_value = "seed-cell")]
+    scene: String,
+    /// Print JSON (every frame's score) instead of the summary.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The frame directories under each of `data` that carry a ground truth.
+fn truth_frames(data: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let is_frame = |p: &Path| p.join("color.png").is_file() && p.join("truth.json").is_file();
+    let mut frames = Vec::new();
+    for dir in data {
+        if is_frame(dir) {
+            frames.push(dir.clone());
+            continue;
+        }
+        let entries =
+            std::fs::read_dir(dir).with_context(|| format!("--data {}", dir.display()))?;
+        let mut found: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| is_frame(p))
+            .collect();
+        if found.is_empty() {
+            bail!(
+                "--data {}: neither a frame directory with truth.json nor a directory of them",
+                dir.display()
+            );
+        }
+        found.sort();
+        frames.extend(found);
+    }
+    Ok(frames)
+}
+
+/// `evade perceive-eval --data DIR…`: the perception targets measured on simulated frames.
+pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
+    use evade_vision::score::{ScoreConfig, TruthItem, score_frame};
+    let frames = truth_frames(&a.data)?;
+    let cell = evade_camera::scenario::load_scene(&a.scene)
+        .with_context(|| format!("--scene {}", a.scene))?;
+    let body = cell.robot.body().context("robot body of the scene")?;
+    let static_cell = crate::pipeline::static_objects(&cell);
+    let segmenter = match a.recogniser {
+        EvalRecogniser::Cnn => Some(match &a.weights {
+            Some(p) => evade_seg::Segmenter::load(p)
+                .with_context(|| format!("--weights {}", p.display()))?,
+            None => evade_seg::Segmenter::embedded().context("the shipped weights")?,
+        }),
+        _ => None,
+    };
+    let config = PerceptionConfig::default();
+    let cfg = ScoreConfig::default();
+    let mut scores = Vec::with_capacity(frames.len());
+    for dir in &frames {
+        let frame = evade_camera::read_frame(dir)
+            .with_context(|| format!("reading frame {}", dir.display()))?;
+        let path = dir.join("truth.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        let truth: evade_camera::scenario::Truth =
+            serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        let obstacles = match a.recogniser {
+            EvalRecogniser::Cnn | EvalRecogniser::Colour => {
+                crate::pipeline::perceive(
+                    &frame,
+                    &truth.joints,
+                    &body,
+                    &static_cell,
+                    segmenter.as_ref(),
+                    &config,
+                )
+                .with_context(|| format!("perceiving {}", dir.display()))?
+                .obstacles
+            }
+            EvalRecogniser::TruthLabels => {
+                if frame.labels.is_none() {
+                    bail!("{}: no labels.png", dir.display());
+                }
+                let prepared = PreparedFrame::new(&frame, None)
+                    .with_context(|| format!("frame {}", dir.display()))?;
+                let mut c = config.clone();
+                c.static_boxes = static_boxes(&static_cell);
+                let spheres = robot_spheres(&body, &truth.joints);
+                perceive(&prepared.view(), &spheres, &c)
+                    .with_context(|| format!("perceiving {}", dir.display()))?
+                    .obstacles
+            }
+        };
+        let objects: Vec<evade_geometry::Object> = truth
+            .objects
+            .iter()
+            .map(|t| evade_geometry::Object {
+                name: t.name.clone(),
+                shape: t.shape.clone(),
+                pose: t.pose,
+                label: t.label.clone(),
+                color: Some(t.color),
+            })
+            .collect();
+        let items: Vec<TruthItem> = objects
+            .iter()
+            .zip(&truth.objects)
+            .map(|(object, t)| TruthItem {
+                object,
+                visible_pixels: Some(t.visible_pixels),
+            })
+            .collect();
+        let s = score_frame(
+            &items,
+            &obstacles.obstacles,
+            frame.camera.base_from_camera.translation,
+            frame.camera.fx,
+            &cfg,
+        );
+        scores.push((dir.clone(), s, obstacles));
+    }
+    let known: Vec<(&PathBuf, &evade_vision::score::KnownScore)> = scores
+        .iter()
+        .flat_map(|(d, s, _)| s.known.iter().map(move |k| (d, k)))
+        .collect();
+    let unknown: Vec<(&PathBuf, &evade_vision::score::UnknownScore)> = scores
+        .iter()
+        .flat_map(|(d, s, _)| s.unknown.iter().map(move |u| (d, u)))
+        .collect();
+    let mut centre: Vec<f64> = known.iter().filter_map(|(_, k)| k.centre_error).collect();
+    centre.sort_by(f64::total_cmp);
+    let max_of = |f: fn(&evade_vision::score::KnownScore) -> Option<f64>| {
+        known
+            .iter()
+            .filter_map(|(_, k)| f(k))
+            .fold(0.0f64, f64::max)
+    };
+    let quantile = |v: &[f64], q: f64| {
+        if v.is_empty() {
+            0.0
+        } else {
+            v[((v.len() - 1) as f64 * q).round() as usize]
+        }
+    };
+    let within = known
+        .iter()
+        .filter(|(_, k)| k.within(cfg.known_tolerance))
+        .count();
+    let missing = known
+        .iter()
+        .filter(|(_, k)| k.centre_error.is_none())
+        .count();
+    let covered = unknown
+        .iter()
+        .filter(|(_, u)| u.coverage >= cfg.min_coverage)
+        .count();
+    let min_cover = |it: &mut dyn Iterator<Item = f64>| it.fold(1.0f64, f64::min);
+    let false_obstacles: usize = scores.iter().map(|(_, s, _)| s.false_obstacles.len()).sum();
+    let unmeasured: usize = scores.iter().map(|(_, s, _)| s.unmeasured.len()).sum();
+    let summary = json!({
+        "frames": scores.len(),
+        "recogniser": format!("{:?}", a.recogniser).to_lowercase(),
+        "known": {
+            "measured": known.len(),
+            "within_1cm": within,
+            "missing": missing,
+            "centre_error_m": {
+                "median": quantile(&centre, 0.5),
+                "p95": quantile(&centre, 0.95),
+                "max": centre.last().copied().unwrap_or(0.0),
+            },
+            "diameter_error_max_m": max_of(|k| k.diameter_error),
+            "height_error_max_m": max_of(|k| k.height_error),
+            "coverage_min": min_cover(&mut known.iter().map(|(_, k)| k.coverage)),
+        },
+        "unknown": {
+            "measured": unknown.len(),
+            "covered_95": covered,
+            "coverage_min": min_cover(&mut unknown.iter().map(|(_, u)| u.coverage)),
+        },
+        "false_obstacles": false_obstacles,
+        "unmeasured_objects": unmeasured,
+    });
+    if a.json {
+        let frames: Vec<_> = scores
+            .iter()
+            .map(|(d, s, _)| json!({"frame": d, "score": s}))
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({"summary": summary, "frames": frames}))?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    let mut failures = Vec::new();
+    for (d, k) in &known {
+        if !k.within(cfg.known_tolerance) {
+            failures.push(format!(
+                "{}: {} ({}): centre {} diameter {} height {}, {:.0} % covered",
+                d.display(),
+                k.name,
+                k.label,
+                mm(k.centre_error),
+                mm(k.diameter_error),
+                mm(k.height_error),
+                100.0 * k.coverage
+            ));
+        }
+    }
+    for (d, u) in &unknown {
+        if u.coverage < cfg.min_coverage {
+            failures.push(format!(
+                "{}: {}: {:.1} % covered",
+                d.display(),
+                u.name,
+                100.0 * u.coverage
+            ));
+        }
+    }
+    for (d, s, o) in &scores {
+        for &i in &s.false_obstacles {
+            let b = &o.obstacles[i];
+            failures.push(format!(
+                "{}: obstacle {} ({}) at {:?} near no object",
+                d.display(),
+                i,
+                b.label.name(),
+                b.center
+            ));
+        }
+    }
+    if !failures.is_empty() {
+        println!("\noff target:");
+        for f in failures {
+            println!("  {f}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn mm(e: Option<f64>) -> String {
+    e.map_or("not found".to_string(), |e| format!("{:.1} mm", e * 1e3))
+}
