@@ -5,6 +5,13 @@
 //! given, else colour search) → crop and voxel-downsample what is not a known object →
 //! structure filter (static cell, robot at its joints) → known objects fitted from their own
 //! pixels → Euclidean clustering of the rest → shadow volumes of the unknown clusters.
+//!
+//! A known object's pixels are clustered into instances, and each instance is fitted. An
+//! instance one fit does not explain (two touching objects of one class) is halved and the
+//! halves fitted; fits of two classes that interpenetrate (one object whose pixels the
+//! segmenter split between two classes) are one object, of the class its size says; and the
+//! known-object pixels that no fit explains join the unknown candidates, so nothing the
+//! camera saw is dropped.
 
 use std::time::Instant;
 
