@@ -717,6 +717,20 @@ struct KnownFit<'a> {
     obstacle: Obstacle,
 }
 
+impl<'a> KnownFit<'a> {
+    /// The instance with its one fit, if it has one.
+    fn from_whole(whole: Option<(&'a KnownObject, Obstacle)>, instance: Instance) -> Vec<Self> {
+        whole
+            .map(|(object, obstacle)| KnownFit {
+                object,
+                instance,
+                obstacle,
+            })
+            .into_iter()
+            .collect()
+    }
+}
+
 /// How many times an instance may be halved when one fit does not explain it (up to
 /// 2^`SPLIT_DEPTH` touching objects of one class).
 const SPLIT_DEPTH: usize = 2;
@@ -863,24 +877,10 @@ impl<'a> FitContext<'a> {
             .map_or(inst.points.len(), |(_, o)| unexplained(&inst.points, o));
         let n = inst.points.len();
         if left * 10 <= n || depth == 0 {
-            return whole
-                .map(|(object, obstacle)| KnownFit {
-                    object,
-                    instance: inst,
-                    obstacle,
-                })
-                .into_iter()
-                .collect();
+            return KnownFit::from_whole(whole, inst);
         }
         let Some((a, b)) = halve(&inst) else {
-            return whole
-                .map(|(object, obstacle)| KnownFit {
-                    object,
-                    instance: inst,
-                    obstacle,
-                })
-                .into_iter()
-                .collect();
+            return KnownFit::from_whole(whole, inst);
         };
         let mut parts = self.fit_split(a, depth - 1, fit);
         parts.extend(self.fit_split(b, depth - 1, fit));
@@ -903,14 +903,7 @@ impl<'a> FitContext<'a> {
         if !parts.is_empty() && left_parts * 2 <= left {
             parts
         } else {
-            whole
-                .map(|(object, obstacle)| KnownFit {
-                    object,
-                    instance: inst,
-                    obstacle,
-                })
-                .into_iter()
-                .collect()
+            KnownFit::from_whole(whole, inst)
         }
     }
 
