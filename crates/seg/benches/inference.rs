@@ -8,7 +8,7 @@ use evade_seg::Segmenter;
 fn frame(width: usize, height: usize) -> Vec<u8> {
     // A deterministic picture with edges everywhere: the network's cost does not depend on
     // content, but the guided upsampling only works on pixels near a class boundary, so this
-    // is its worst case (predict_960x540 about 225 ms here, 21:00 UTC, against a median of
+    // is its worst case (predict_960x540 about 225 ms here, 19:46 UTC, against a median of
     // 150 ms on simulated frames in `evade seg eval`).
     (0..width * height)
         .flat_map(|i| {
