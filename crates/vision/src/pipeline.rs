@@ -28,7 +28,9 @@ use crate::colour::ColourTarget;
 use crate::fit::{box_with_yaw, fit_upright_cylinder};
 use crate::label::Class;
 use crate::obstacle::{Obstacle, ObstacleLabel, ObstacleSet};
-use crate::shadow::{ShadowParams, Space, cell_center, shadow_cells};
+use crate::shadow::{
+    OcclusionParams, ShadowParams, Space, cell_center, occluded_edges, shadow_cells,
+};
 use crate::structure::{Sphere, StaticBox, StructureFilter};
 use crate::voxel::{downsample, key_of};
 
@@ -180,6 +182,11 @@ pub struct PerceptionConfig {
     pub known_margin: f64,
     /// Hidden space assumed behind an unknown surface.
     pub shadow_depth: f64,
+    /// Where an unknown object's silhouette ends at something nearer the camera, the object
+    /// may go on behind it: up to this far across the view (0: off).
+    pub occlusion_reach: f64,
+    /// A neighbouring pixel this much nearer than an unknown object's edge hides it.
+    pub occluder_step: f64,
     /// Cell of unknown obstacles.
     pub obstacle_voxel_size: f64,
     /// Output shape of unknown obstacles.
@@ -209,6 +216,8 @@ impl Default for PerceptionConfig {
             min_cluster_points: 30,
             known_margin: 0.025,
             shadow_depth: 0.25,
+            occlusion_reach: 0.15,
+            occluder_step: 0.04,
             obstacle_voxel_size: 0.02,
             unknown_shape: UnknownShape::Voxels,
             support_gap: 0.04,
@@ -225,6 +234,7 @@ impl PerceptionConfig {
         self.workspace.validate()?;
         let positive = [
             ("max_range", self.max_range),
+            ("occluder_step", self.occluder_step),
             ("voxel_size", self.voxel_size),
             ("obstacle_voxel_size", self.obstacle_voxel_size),
         ];
@@ -241,6 +251,7 @@ impl PerceptionConfig {
             ("robot_label_padding", self.robot_label_padding),
             ("known_margin", self.known_margin),
             ("shadow_depth", self.shadow_depth),
+            ("occlusion_reach", self.occlusion_reach),
             ("support_gap", self.support_gap),
         ];
         for (name, v) in non_negative {
@@ -548,13 +559,25 @@ pub fn perceive(
             Space::Open
         }
     };
+    let hidden = hidden_continuations(
+        &cloud,
+        &candidates,
+        &grid,
+        &clusters,
+        cfg,
+        |p| !structure.is_static(p),
+        |q| space(q) == Space::Open,
+        vp,
+        frame.camera.fx as f32,
+    );
     let mut unknown_cells: Vec<Vec<u64>> = Vec::new();
-    for c in &clusters {
-        let surface: Vec<Vec3> = c.iter().map(|&i| grid.points[i]).collect();
+    for (c, hidden) in clusters.iter().zip(hidden) {
+        let mut surface: Vec<Vec3> = c.iter().map(|&i| grid.points[i]).collect();
         let points: usize = c.iter().map(|&i| grid.counts[i] as usize).sum();
         let low = surface.iter().map(|p| p.z).fold(f32::MAX, f32::min) as f64;
         let mean = (surface.iter().copied().sum::<Vec3>() / surface.len() as f32).as_dvec3();
         let support = cfg.support_under(mean.x, mean.y, low);
+        surface.extend(hidden);
         let params = ShadowParams {
             viewpoint: vp,
             voxel_size: cfg.obstacle_voxel_size as f32,
@@ -626,6 +649,48 @@ pub fn perceive(
         candidate_voxels: kept.len(),
         timings,
     })
+}
+
+/// Per unknown cluster, the points standing for where it may go on unseen behind something
+/// in front of it ([`occluded_edges`]); empty lists when `occlusion_reach` is 0.
+#[allow(clippy::too_many_arguments)]
+fn hidden_continuations(
+    cloud: &OrganisedCloud,
+    candidates: &[u32],
+    grid: &crate::voxel::VoxelCloud,
+    clusters: &[Vec<usize>],
+    cfg: &PerceptionConfig,
+    occluder: impl Fn(Vec3) -> bool,
+    open: impl Fn(Vec3) -> bool,
+    viewpoint: Vec3,
+    focal: f32,
+) -> Vec<Vec<Vec3>> {
+    if cfg.occlusion_reach <= 0.0 || clusters.is_empty() {
+        return vec![Vec::new(); clusters.len()];
+    }
+    let mut cell_cluster =
+        crate::voxel::CellMap::with_capacity(clusters.iter().map(Vec::len).sum());
+    for (ci, c) in clusters.iter().enumerate() {
+        for &g in c {
+            cell_cluster.get_or_insert(grid.keys[g], ci as u32);
+        }
+    }
+    let inv = 1.0 / cfg.voxel_size as f32;
+    let members: Vec<(u32, u32)> = candidates
+        .iter()
+        .filter_map(|&i| {
+            let k = key_of(cloud.points[i as usize], inv)?;
+            cell_cluster.get(k).map(|c| (i, c))
+        })
+        .collect();
+    let params = OcclusionParams {
+        viewpoint,
+        step: cfg.occluder_step as f32,
+        reach: cfg.occlusion_reach as f32,
+        focal,
+        stride: 3,
+    };
+    occluded_edges(cloud, &members, clusters.len(), &params, occluder, open)
 }
 
 /// Label-free segmentation: each pixel gets the class of the first known object whose colour

@@ -343,3 +343,29 @@ fn one_cylinder_labelled_with_two_classes_is_one_obstacle() {
     let p = run(&scene, &q, &frame, true);
     check(&scene, &p, "split labels");
 }
+
+/// Validation 2 with an unknown box standing mostly behind the orange cylinder: its visible
+/// part ends at the cylinder's edge, so it may go on behind the cylinder, and the hidden rest
+/// of it must be inside its obstacle too.
+#[test]
+fn an_unknown_object_partly_behind_another_is_covered() {
+    let mut scene = validation_2();
+    let size = DVec3::new(0.12, 0.08, 0.15);
+    scene.objects.push(evade_geometry::Object {
+        name: "hidden_box".into(),
+        shape: evade_geometry::Shape::Box { size },
+        pose: evade_kinematics::Pose::from_translation(DVec3::new(
+            -0.10,
+            0.16,
+            -0.01 + size.z / 2.0,
+        )),
+        label: Some("unknown".into()),
+        color: Some([40, 160, 90]),
+    });
+    let q = scene.start.expect("start");
+    let frame = render(&scene, &q, 16);
+    for (labels, what) in [(true, "behind labels"), (false, "behind label-free")] {
+        let p = run(&scene, &q, &frame, labels);
+        check(&scene, &p, what);
+    }
+}

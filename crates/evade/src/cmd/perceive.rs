@@ -364,6 +364,9 @@ pub struct PerceiveEvalArgs {
     /// file.
     #[arg(long, default_value = "seed-cell")]
     scene: String,
+    /// Perception configuration (JSON; missing fields take their defaults).
+    #[arg(long, value_name = "JSON")]
+    config: Option<PathBuf>,
     /// Print JSON (every frame's score) instead of the summary.
     #[arg(long)]
     json: bool,
@@ -412,7 +415,15 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
         }),
         _ => None,
     };
-    let config = PerceptionConfig::default();
+    let config = match &a.config {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            serde_json::from_str::<PerceptionConfig>(&text)
+                .with_context(|| format!("{}", p.display()))?
+        }
+        None => PerceptionConfig::default(),
+    };
     let cfg = ScoreConfig::default();
     let mut scores = Vec::with_capacity(frames.len());
     for dir in &frames {
@@ -539,6 +550,8 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
         },
         "false_obstacles": false_obstacles,
         "unmeasured_objects": unmeasured,
+        "obstacle_volume_m3_mean": scores.iter().map(|(_, s, _)| s.obstacle_volume).sum::<f64>()
+            / scores.len().max(1) as f64,
     });
     if a.json {
         let frames: Vec<_> = scores
