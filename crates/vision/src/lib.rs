@@ -19,7 +19,8 @@
 //! - [`cluster`]: Euclidean clustering as connected components on the voxel grid.
 //! - [`fit`]: upright-cylinder fits to the visible surface (the known objects), yaw boxes,
 //!   and the seed's middle-40 %-pixel centroid as the baseline.
-//! - [`shadow`]: the hidden space behind an unknown object, which is not free.
+//! - [`shadow`]: the hidden space behind an unknown object, which is not free, and behind
+//!   whatever hides part of it.
 //! - [`pipeline`]: all of it in order, with per-stage timings ([`perceive`]).
 //! - [`obstacle`]: the output ([`Obstacle`], [`ObstacleSet`], the `obstacles.json` format).
 //! - [`overlay`]: the seed-style segmentation overlay with projected obstacle outlines.

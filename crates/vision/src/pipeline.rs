@@ -4,7 +4,7 @@
 //! Stages: back-project → transform into the base frame → segmentation (the label image if
 //! given, else colour search) → crop and voxel-downsample what is not a known object →
 //! structure filter (static cell, robot at its joints) → known objects fitted from their own
-//! pixels → Euclidean clustering of the rest → shadow volumes of the unknown clusters.
+//! pixels → Euclidean clustering of the rest → shadow volumes of the unknown clusters (and of their continuations behind what hides them).
 //!
 //! A known object's pixels are clustered into instances, and each instance is fitted. An
 //! instance one fit does not explain (two touching objects of one class) is halved and the
