@@ -4,7 +4,8 @@
 //! Stages: back-project → transform into the base frame → segmentation (the label image if
 //! given, else colour search) → crop and voxel-downsample what is not a known object →
 //! structure filter (static cell, robot at its joints) → known objects fitted from their own
-//! pixels → Euclidean clustering of the rest → shadow volumes of the unknown clusters (and of their continuations behind what hides them).
+//! pixels → Euclidean clustering of the rest → shadow volumes of the unknown clusters (and of
+//! their continuations behind whatever hides part of them).
 //!
 //! A known object's pixels are clustered into instances, and each instance is fitted. An
 //! instance one fit does not explain (two touching objects of one class) is halved and the
@@ -930,8 +931,8 @@ impl<'a> FitContext<'a> {
     /// cylinder fitted across both covers neither — the instance is halved across its
     /// horizontal extent (2-means on x, y) and each half is fitted the same way, up to `depth`
     /// times; the halves are kept when they leave at most half as many points unexplained.
-    fn fit_split<'s>(
-        &'s self,
+    fn fit_split(
+        &self,
         inst: Instance,
         depth: usize,
         fit: &(dyn Fn(&Instance) -> Option<(&'a KnownObject, Obstacle)> + Sync),
