@@ -120,11 +120,24 @@ pub enum CameraError {
     /// A bad argument (scene name, joints, count).
     #[error("{0}")]
     InvalidArgument(String),
+    /// A `truth.json` that does not parse or holds an invalid value.
+    #[error("{}: {message}", path.display())]
+    TruthJson {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// Fuzz entry point: parses arbitrary bytes as `camera.json`; never panics.
 pub fn fuzz_camera_json(data: &[u8]) {
     let _ = frame::parse_camera_json(data);
+}
+
+/// Fuzz entry point: parses arbitrary bytes as `truth.json`; never panics.
+pub fn fuzz_truth_json(data: &[u8]) {
+    let _ = scenario::Truth::parse(data, std::path::Path::new("truth.json"));
 }
 
 /// Fuzz entry point: decodes arbitrary bytes as each of the frame's PNG kinds; never panics.

@@ -254,6 +254,38 @@ pub struct Truth {
 }
 
 impl Truth {
+    /// Parses and checks `truth.json` bytes (`path` names the file in errors): finite joints,
+    /// finite poses, valid shapes.
+    pub fn parse(bytes: &[u8], path: &std::path::Path) -> Result<Truth, CameraError> {
+        let bad = |message: String| CameraError::TruthJson {
+            path: path.to_path_buf(),
+            message,
+        };
+        let truth: Truth = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
+        if truth.joints.iter().any(|q| !q.is_finite()) {
+            return Err(bad(format!("joints are not finite: {:?}", truth.joints)));
+        }
+        for o in &truth.objects {
+            let pose = o.pose.to_ur();
+            if pose.iter().any(|v| !v.is_finite()) {
+                return Err(bad(format!("object `{}`: pose is not finite", o.name)));
+            }
+            o.shape
+                .validate()
+                .map_err(|(key, message)| bad(format!("object `{}`: {key}: {message}", o.name)))?;
+        }
+        Ok(truth)
+    }
+
+    /// Reads and checks a `truth.json` file.
+    pub fn read(path: &std::path::Path) -> Result<Truth, CameraError> {
+        let bytes = std::fs::read(path).map_err(|source| CameraError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Truth::parse(&bytes, path)
+    }
+
     /// Pretty JSON with a trailing newline.
     pub fn to_json(&self) -> String {
         let mut s = serde_json::to_string_pretty(self).unwrap_or_default();

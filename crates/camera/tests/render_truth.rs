@@ -297,3 +297,49 @@ fn random_scenes_are_seeded_and_valid() {
     }
     assert_eq!(kinds.len(), 3, "{kinds:?}");
 }
+
+/// `truth.json` written by the renderer reads back; corrupt or invalid ones are errors that
+/// name the file.
+#[test]
+fn truth_json_round_trips_and_bad_files_are_errors() {
+    use evade_camera::scenario::{Truth, default_camera, render_scene, validation_3};
+    let scene = validation_3();
+    let q = scene.start.expect("start");
+    let (_, truth) = render_scene(
+        "validation-3",
+        Some(1),
+        &scene,
+        &q,
+        &default_camera(true),
+        &evade_camera::RenderOptions::exact(),
+    );
+    let path = std::path::Path::new("frame/truth.json");
+    let back = Truth::parse(truth.to_json().as_bytes(), path).expect("round trip");
+    // Poses travel as rotation vectors: equal up to rounding.
+    assert_eq!(back.joints, truth.joints);
+    assert_eq!(back.class_pixels, truth.class_pixels);
+    assert_eq!(back.objects.len(), truth.objects.len());
+    for (b, t) in back.objects.iter().zip(&truth.objects) {
+        assert_eq!(
+            (&b.name, &b.shape, b.class_id),
+            (&t.name, &t.shape, t.class_id)
+        );
+        assert!(b.pose.translation.distance(t.pose.translation) < 1e-12);
+    }
+    let text = truth.to_json();
+    for (bad, want) in [
+        (text[..text.len() / 2].to_string(), "EOF"),
+        (
+            text.replacen("\"radius\": 0.08", "\"radius\": -0.08", 1),
+            "radius",
+        ),
+        ("{}".to_string(), "missing field"),
+    ] {
+        let err = Truth::parse(bad.as_bytes(), path).expect_err("invalid truth.json");
+        let msg = err.to_string();
+        assert!(
+            msg.contains("frame/truth.json") && msg.contains(want),
+            "{msg}"
+        );
+    }
+}

@@ -127,7 +127,7 @@ fn load(a: &FrameArgs) -> Result<Loaded> {
     }
     let joints = match &a.joints {
         Some(t) => Some(parse_joints(t)?),
-        None => truth_joints(&a.frame_dir),
+        None => truth_joints(&a.frame_dir)?,
     };
     if joints.is_none() {
         tracing::warn!(
@@ -158,16 +158,14 @@ fn load(a: &FrameArgs) -> Result<Loaded> {
     })
 }
 
-fn truth_joints(dir: &Path) -> Option<Joints> {
-    let text = std::fs::read_to_string(dir.join("truth.json")).ok()?;
-    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    let q: Vec<f64> = v
-        .get("joints")?
-        .as_array()?
-        .iter()
-        .filter_map(|x| x.as_f64())
-        .collect();
-    (q.len() == 6).then(|| [q[0], q[1], q[2], q[3], q[4], q[5]])
+/// The joints of the frame's `truth.json`, if it has one (a present but invalid one is an
+/// error, not silently no self-filter).
+fn truth_joints(dir: &Path) -> Result<Option<Joints>> {
+    let path = dir.join("truth.json");
+    if !path.is_file() {
+        return Ok(None);
+    }
+    Ok(Some(evade_camera::scenario::Truth::read(&path)?.joints))
 }
 
 fn spheres(l: &Loaded) -> Result<Vec<evade_vision::Sphere>> {
@@ -429,11 +427,7 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
     for dir in &frames {
         let frame = evade_camera::read_frame(dir)
             .with_context(|| format!("reading frame {}", dir.display()))?;
-        let path = dir.join("truth.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("reading {}", path.display()))?;
-        let truth: evade_camera::scenario::Truth =
-            serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        let truth = evade_camera::scenario::Truth::read(&dir.join("truth.json"))?;
         let obstacles = match a.recogniser {
             EvalRecogniser::Cnn | EvalRecogniser::Colour => {
                 crate::pipeline::perceive(
