@@ -106,6 +106,17 @@ fn train_fine_tune_eval_predict() {
         let accuracy = report["report"]["global_accuracy"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&accuracy));
     }
+    // The upsampling's ceiling from perfect cell scores: near-perfect at a quarter resolution.
+    let out = evade()
+        .args(["seg", "eval", "--json", "--oracle", "240x135", "--data"])
+        .arg(&data)
+        .output()
+        .unwrap();
+    ok(&out);
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["oracle_cells"], serde_json::json!([240, 135]));
+    let accuracy = report["report"]["global_accuracy"].as_f64().unwrap();
+    assert!(accuracy > 0.99, "{report}");
 
     let labels = dir.join("labels.png");
     let out = evade()

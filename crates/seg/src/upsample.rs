@@ -110,6 +110,59 @@ pub(crate) fn bilinear_argmax(cells: &CellScores, width: usize, height: usize) -
     out
 }
 
+/// The upsampling's own ceiling: the labels it gives from *perfect* cell scores — each cell's
+/// class shares of the true `labels` (`rgb`'s size) on a `cells.0 × cells.1` grid, as
+/// log-probabilities — guided by the frame's own colour and depth. No network whose output
+/// has that resolution can do better with this upsampling (`evade seg eval --oracle WxH`).
+pub fn oracle_labels(
+    upsampling: Upsampling,
+    rgb: &Rgb,
+    depth: Option<&[f32]>,
+    labels: &[u8],
+    classes: usize,
+    cells: (usize, usize),
+) -> Vec<u8> {
+    let (w, h) = (rgb.width, rgb.height);
+    let (cw, ch) = (cells.0.clamp(1, w.max(1)), cells.1.clamp(1, h.max(1)));
+    let mut share = vec![0f32; cw * ch * classes];
+    for (i, &l) in labels.iter().enumerate().take(w * h) {
+        let (x, y) = (i % w, i / w);
+        let c = (y * ch / h) * cw + x * cw / w;
+        if (l as usize) < classes {
+            share[c * classes + l as usize] += 1.0;
+        }
+    }
+    for cell in share.chunks_exact_mut(classes) {
+        let total: f32 = cell.iter().sum::<f32>().max(1.0);
+        for v in cell.iter_mut() {
+            *v = (*v / total + 1e-3).ln();
+        }
+    }
+    let scores = CellScores {
+        width: cw,
+        height: ch,
+        classes,
+        data: &share,
+    };
+    match upsampling {
+        Upsampling::Bilinear => bilinear_argmax(&scores, w, h),
+        Upsampling::JointBilateral {
+            sigma_cells,
+            sigma_colour,
+            sigma_depth,
+        } => {
+            let image_cells = crate::image::resize_rgb_area(rgb, cw, ch);
+            let depth_cells = depth.map(|d| crate::image::resize_depth_area(d, w, h, cw, ch));
+            let guide = Guide {
+                image: rgb,
+                image_cells: &image_cells,
+                depth: depth.zip(depth_cells.as_deref()),
+            };
+            joint_bilateral_argmax(&scores, &guide, sigma_cells, sigma_colour, sigma_depth)
+        }
+    }
+}
+
 /// Cells per side of the block a pixel draws on (`TAPS × TAPS`, centred on the pixel).
 const TAPS: usize = 6;
 /// The block starts this many cells before the cell left of / above the pixel.
@@ -293,6 +346,26 @@ mod tests {
                 .flat_map(|i| f(i % width, i / width))
                 .collect(),
         }
+    }
+
+    /// The oracle at one cell per pixel through bilinear upsampling is the truth itself; at
+    /// 4×4 pixels per cell, guided by an image whose colour edge is the class edge (inside a
+    /// cell), it still finds every pixel.
+    #[test]
+    fn oracle_of_perfect_cells() {
+        let (w, h) = (32, 16);
+        let labels: Vec<u8> = (0..w * h).map(|i| u8::from(i % w >= 13)).collect();
+        let image = rgb(w, h, |x, _| {
+            if x >= 13 {
+                [200, 40, 40]
+            } else {
+                [40, 40, 200]
+            }
+        });
+        let exact = oracle_labels(Upsampling::Bilinear, &image, None, &labels, 2, (w, h));
+        assert_eq!(exact, labels);
+        let guided = oracle_labels(Upsampling::default(), &image, None, &labels, 2, (8, 4));
+        assert_eq!(guided, labels);
     }
 
     #[test]

@@ -119,6 +119,11 @@ pub struct EvalArgs {
     /// `guided:σcells,σcolour,σdepth`, e.g. `guided:3,8,0.1`) or bilinear.
     #[arg(long, default_value = "guided")]
     pub upsample: String,
+    /// Instead of the network, perfect cell scores from `labels.png` on a WxH grid (e.g.
+    /// 112x64, the shipped network's output): the ceiling of the upsampling at that output
+    /// resolution.
+    #[arg(long, value_name = "WxH")]
+    pub oracle: Option<String>,
 }
 
 /// `evade seg predict`.
@@ -154,7 +159,8 @@ fn segmenter(weights: &Option<PathBuf>) -> Result<Segmenter> {
     }
 }
 
-fn parse_size(s: &str, flag: &str) -> Result<(usize, usize)> {
+/// `WxH`, each at least 1.
+fn parse_dims(s: &str, flag: &str) -> Result<(usize, usize)> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .with_context(|| format!("{flag} {s}: expected WxH, e.g. 320x176"))?;
@@ -166,6 +172,15 @@ fn parse_size(s: &str, flag: &str) -> Result<(usize, usize)> {
         .trim()
         .parse()
         .with_context(|| format!("{flag} {s}: height"))?;
+    if w == 0 || h == 0 {
+        bail!("{flag} {s}: width and height must be at least 1");
+    }
+    Ok((w, h))
+}
+
+/// A network input size: `WxH`, multiples of 16, at least 32.
+fn parse_size(s: &str, flag: &str) -> Result<(usize, usize)> {
+    let (w, h) = parse_dims(s, flag)?;
     if w < 32 || h < 32 || !w.is_multiple_of(16) || !h.is_multiple_of(16) {
         bail!("{flag} {s}: width and height must be multiples of 16, at least 32");
     }
@@ -250,7 +265,13 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
         "test" => Split::Test,
         other => bail!("--split {other}: expected all, train, val or test"),
     };
-    let seg = segmenter(&a.weights)?.with_upsampling(upsampling(&a.upsample)?);
+    let up = upsampling(&a.upsample)?;
+    let oracle = a
+        .oracle
+        .as_deref()
+        .map(|s| parse_dims(s, "--oracle"))
+        .transpose()?;
+    let seg = segmenter(&a.weights)?.with_upsampling(up);
     let frames = train::list_frames(&a.data)?;
     let frames = train::split_frames(&frames, split, a.seed);
     if frames.is_empty() {
@@ -260,14 +281,29 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
     let mut millis = Vec::with_capacity(frames.len());
     for dir in &frames {
         let img = evade_seg::image::read_labelled(dir)?;
-        let depth = frame_depth(&seg, dir, img.rgb.width, img.rgb.height)?;
         let started = std::time::Instant::now();
-        let pred = seg.predict_rgbd(
-            img.rgb.width,
-            img.rgb.height,
-            &img.rgb.data,
-            depth.as_deref(),
-        )?;
+        let pred = match oracle {
+            Some(cells) => {
+                let depth = evade_seg::image::read_depth(dir, img.rgb.width, img.rgb.height)?;
+                evade_seg::upsample::oracle_labels(
+                    up,
+                    &img.rgb,
+                    Some(&depth),
+                    &img.labels,
+                    seg.config().classes,
+                    cells,
+                )
+            }
+            None => {
+                let depth = frame_depth(&seg, dir, img.rgb.width, img.rgb.height)?;
+                seg.predict_rgbd(
+                    img.rgb.width,
+                    img.rgb.height,
+                    &img.rgb.data,
+                    depth.as_deref(),
+                )?
+            }
+        };
         millis.push(started.elapsed().as_secs_f64() * 1e3);
         confusion
             .add(&img.labels, &pred)
@@ -278,16 +314,23 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
     if a.json {
         let out = serde_json::json!({
             "frames": frames.len(),
+            "oracle_cells": oracle,
             "median_predict_ms": millis[millis.len() / 2],
             "report": report,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!(
-            "{} frames, median predict {:.1} ms\n",
-            frames.len(),
-            millis[millis.len() / 2]
-        );
+        match oracle {
+            Some((w, h)) => println!(
+                "{} frames, oracle: perfect {w}×{h} cell scores through the upsampling\n",
+                frames.len()
+            ),
+            None => println!(
+                "{} frames, median predict {:.1} ms\n",
+                frames.len(),
+                millis[millis.len() / 2]
+            ),
+        }
         print!("{}", report.to_table());
     }
     Ok(ExitCode::SUCCESS)
