@@ -134,15 +134,7 @@ fn load(a: &FrameArgs) -> Result<Loaded> {
             "no --joints and no truth.json: the self-filter is off, the robot may show up as an obstacle"
         );
     }
-    let mut config = match &a.config {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            serde_json::from_str::<PerceptionConfig>(&text)
-                .with_context(|| format!("{}", p.display()))?
-        }
-        None => PerceptionConfig::default(),
-    };
+    let mut config = read_config(a.config.as_deref())?;
     if a.config.is_none() {
         let boxes = static_boxes(&scene.objects);
         if !boxes.is_empty() {
@@ -156,6 +148,16 @@ fn load(a: &FrameArgs) -> Result<Loaded> {
         joints,
         config,
     })
+}
+
+/// The perception configuration of `--config` (JSON; missing fields take their defaults), or
+/// the defaults.
+fn read_config(path: Option<&Path>) -> Result<PerceptionConfig> {
+    let Some(p) = path else {
+        return Ok(PerceptionConfig::default());
+    };
+    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    serde_json::from_str::<PerceptionConfig>(&text).with_context(|| format!("{}", p.display()))
 }
 
 /// The joints of the frame's `truth.json`, if it has one (a present but invalid one is an
@@ -413,15 +415,7 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
         }),
         _ => None,
     };
-    let config = match &a.config {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            serde_json::from_str::<PerceptionConfig>(&text)
-                .with_context(|| format!("{}", p.display()))?
-        }
-        None => PerceptionConfig::default(),
-    };
+    let config = read_config(a.config.as_deref())?;
     let cfg = ScoreConfig::default();
     let mut scores = Vec::with_capacity(frames.len());
     for dir in &frames {
