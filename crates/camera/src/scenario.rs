@@ -234,6 +234,19 @@ pub struct TruthObject {
     pub visible_pixels: u64,
 }
 
+impl TruthObject {
+    /// The scene object it describes.
+    pub fn object(&self) -> Object {
+        Object {
+            name: self.name.clone(),
+            shape: self.shape.clone(),
+            pose: self.pose,
+            label: self.label.clone(),
+            color: Some(self.color),
+        }
+    }
+}
+
 /// Ground truth of a simulated frame (`truth.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Truth {

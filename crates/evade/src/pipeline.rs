@@ -108,10 +108,26 @@ pub fn perceive(
         }
         None => (None, 0.0),
     };
+    let mut perceived = perceive_labelled(frame, joints, body, static_cell, labels, base_config)?;
+    perceived.segmentation_s = segmentation_s;
+    perceived.total_s = t0.elapsed().as_secs_f64();
+    Ok(perceived)
+}
+
+/// The geometric stages of [`perceive`] on a frame whose pixels `labels` classifies (one
+/// class id per colour pixel); `None` runs the label-free recogniser, never the labels a
+/// simulated frame may carry.
+pub fn perceive_labelled(
+    frame: &Frame,
+    joints: &Joints,
+    body: &RobotBody,
+    static_cell: &[Object],
+    labels: Option<Vec<u8>>,
+    base_config: &PerceptionConfig,
+) -> Result<Perceived> {
+    let t0 = Instant::now();
     let mut config = base_config.clone();
     config.static_boxes = evade_vision::static_boxes(static_cell);
-    // Without the CNN the label-free path runs: never use ground-truth labels a simulated frame
-    // may carry.
     let prepared = match labels {
         Some(l) => evade_vision::PreparedFrame::new(frame, Some(l)),
         None => {
@@ -128,7 +144,7 @@ pub fn perceive(
         obstacles: perception.obstacles,
         pixel_classes: perception.pixel_classes,
         timings: perception.timings,
-        segmentation_s,
+        segmentation_s: 0.0,
         total_s: t0.elapsed().as_secs_f64(),
     })
 }

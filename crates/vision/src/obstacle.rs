@@ -166,6 +166,25 @@ impl Obstacle {
         }
     }
 
+    /// Its volume, m³.
+    pub fn volume(&self) -> f64 {
+        match self.shape {
+            ShapeKind::Cylinder => {
+                std::f64::consts::PI
+                    * self.radius.unwrap_or(0.0).powi(2)
+                    * self.height.unwrap_or(0.0)
+            }
+            ShapeKind::Box => self.size.unwrap_or([0.0; 3]).iter().product(),
+            ShapeKind::Sphere => {
+                4.0 / 3.0 * std::f64::consts::PI * self.radius.unwrap_or(0.0).powi(3)
+            }
+            ShapeKind::Voxels => {
+                self.centers.as_ref().map_or(0, Vec::len) as f64
+                    * self.voxel_size.unwrap_or(0.0).powi(3)
+            }
+        }
+    }
+
     /// Whether a base-frame point lies inside the obstacle (grown by `margin`).
     pub fn contains(&self, p: DVec3, margin: f64) -> bool {
         let c = DVec3::from_array(self.center);

@@ -500,7 +500,7 @@ pub fn perceive(
             classes[i as usize] = f.object.class_id;
         }
     }
-    obstacles.extend(fits.iter().map(|f| f.obstacle.clone()));
+    obstacles.extend(fits.into_iter().map(|f| f.obstacle));
     // Known-object pixels that no fit explains (an instance that fitted nothing, specks, a
     // part the fitted shape leaves out) are ordinary candidates: nothing seen is dropped.
     let extra: Vec<u32> = known_pixels
@@ -508,9 +508,7 @@ pub fn perceive(
         .flat_map_iter(|pix| pix.iter().copied())
         .filter(|&i| {
             let p = cloud.points[i as usize].as_dvec3();
-            !fits
-                .iter()
-                .any(|f| f.obstacle.contains(p, cfg.known_margin))
+            !obstacles.iter().any(|o| o.contains(p, cfg.known_margin))
         })
         .collect();
     if known_ids == [BAND] {
@@ -560,18 +558,23 @@ pub fn perceive(
             Space::Open
         }
     };
-    let hidden = hidden_continuations(
+    let members = cluster_members(&cloud, &candidates, &grid, &clusters, cfg.voxel_size);
+    // Where each cluster may go on unseen behind something in front of it.
+    let occlusion = OcclusionParams {
+        viewpoint: vp,
+        step: cfg.occluder_step as f32,
+        reach: cfg.occlusion_reach as f32,
+        focal: frame.camera.fx as f32,
+        stride: 3,
+    };
+    let hidden = occluded_edges(
         &cloud,
-        &candidates,
-        &grid,
-        &clusters,
-        cfg,
+        &members,
+        clusters.len(),
+        &occlusion,
         |p| !structure.is_static(p),
         |q| space(q) == Space::Open,
-        vp,
-        frame.camera.fx as f32,
     );
-    let mut unknown_cells: Vec<Vec<u64>> = Vec::new();
     for (c, hidden) in clusters.iter().zip(hidden) {
         let mut surface: Vec<Vec3> = c.iter().map(|&i| grid.points[i]).collect();
         let points: usize = c.iter().map(|&i| grid.counts[i] as usize).sum();
@@ -597,7 +600,6 @@ pub fn perceive(
             .map(|c| cell_center(*c, params.voxel_size).as_dvec3())
             .collect();
         let confidence = points as f64 / (points as f64 + 200.0);
-        unknown_cells.push(c.iter().map(|&i| grid.keys[i]).collect());
         obstacles.push(match cfg.unknown_shape {
             UnknownShape::Voxels => Obstacle::voxels(
                 ObstacleLabel::Unknown,
@@ -626,20 +628,8 @@ pub fn perceive(
     timings.shadow = secs(t);
 
     // Mark the pixels of unknown obstacles for the overlay.
-    if !unknown_cells.is_empty() {
-        let mut map =
-            crate::voxel::CellMap::with_capacity(unknown_cells.iter().map(Vec::len).sum());
-        for k in unknown_cells.iter().flatten() {
-            map.get_or_insert(*k, 0);
-        }
-        let inv = 1.0 / cfg.voxel_size as f32;
-        for &i in &candidates {
-            if let Some(k) = key_of(cloud.points[i as usize], inv)
-                && map.get(k).is_some()
-            {
-                classes[i as usize] = Class::Unknown.id();
-            }
-        }
+    for &(i, _) in &members {
+        classes[i as usize] = Class::Unknown.id();
     }
     timings.total = secs(start);
     tracing::debug!(?timings, obstacles = obstacles.len(), "perceived");
@@ -652,22 +642,16 @@ pub fn perceive(
     })
 }
 
-/// Per unknown cluster, the points standing for where it may go on unseen behind something
-/// in front of it ([`occluded_edges`]); empty lists when `occlusion_reach` is 0.
-#[allow(clippy::too_many_arguments)]
-fn hidden_continuations(
+/// The candidate pixels that belong to an unknown cluster, as `(pixel, cluster index)`.
+fn cluster_members(
     cloud: &OrganisedCloud,
     candidates: &[u32],
     grid: &crate::voxel::VoxelCloud,
     clusters: &[Vec<usize>],
-    cfg: &PerceptionConfig,
-    occluder: impl Fn(Vec3) -> bool,
-    open: impl Fn(Vec3) -> bool,
-    viewpoint: Vec3,
-    focal: f32,
-) -> Vec<Vec<Vec3>> {
-    if cfg.occlusion_reach <= 0.0 || clusters.is_empty() {
-        return vec![Vec::new(); clusters.len()];
+    voxel_size: f64,
+) -> Vec<(u32, u32)> {
+    if clusters.is_empty() {
+        return Vec::new();
     }
     let mut cell_cluster =
         crate::voxel::CellMap::with_capacity(clusters.iter().map(Vec::len).sum());
@@ -676,22 +660,14 @@ fn hidden_continuations(
             cell_cluster.get_or_insert(grid.keys[g], ci as u32);
         }
     }
-    let inv = 1.0 / cfg.voxel_size as f32;
-    let members: Vec<(u32, u32)> = candidates
+    let inv = 1.0 / voxel_size as f32;
+    candidates
         .iter()
         .filter_map(|&i| {
             let k = key_of(cloud.points[i as usize], inv)?;
             cell_cluster.get(k).map(|c| (i, c))
         })
-        .collect();
-    let params = OcclusionParams {
-        viewpoint,
-        step: cfg.occluder_step as f32,
-        reach: cfg.occlusion_reach as f32,
-        focal,
-        stride: 3,
-    };
-    occluded_edges(cloud, &members, clusters.len(), &params, occluder, open)
+        .collect()
 }
 
 /// Label-free segmentation: each pixel gets the class of the first known object whose colour

@@ -127,7 +127,7 @@ pub fn score_frame(
         .collect();
     let mut out = FrameScore {
         obstacles: obstacles.len(),
-        obstacle_volume: obstacles.iter().map(volume).sum(),
+        obstacle_volume: obstacles.iter().map(Obstacle::volume).sum(),
         objects: movable.len(),
         ..FrameScore::default()
     };
@@ -188,20 +188,6 @@ pub fn score_frame(
         }
     }
     out
-}
-
-/// The volume of an obstacle, m³.
-pub fn volume(o: &Obstacle) -> f64 {
-    match o.shape {
-        ShapeKind::Cylinder => {
-            std::f64::consts::PI * o.radius.unwrap_or(0.0).powi(2) * o.height.unwrap_or(0.0)
-        }
-        ShapeKind::Box => o.size.unwrap_or([0.0; 3]).iter().product(),
-        ShapeKind::Sphere => 4.0 / 3.0 * std::f64::consts::PI * o.radius.unwrap_or(0.0).powi(3),
-        ShapeKind::Voxels => {
-            o.centers.as_ref().map_or(0, Vec::len) as f64 * o.voxel_size.unwrap_or(0.0).powi(3)
-        }
-    }
 }
 
 /// Rough pixel count of an object's silhouette without occlusion, seen from `viewpoint`

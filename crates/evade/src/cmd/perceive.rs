@@ -422,44 +422,34 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
         let frame = evade_camera::read_frame(dir)
             .with_context(|| format!("reading frame {}", dir.display()))?;
         let truth = evade_camera::scenario::Truth::read(&dir.join("truth.json"))?;
-        let obstacles = match a.recogniser {
-            EvalRecogniser::Cnn | EvalRecogniser::Colour => {
-                crate::pipeline::perceive(
+        let perceived = match a.recogniser {
+            EvalRecogniser::Cnn | EvalRecogniser::Colour => crate::pipeline::perceive(
+                &frame,
+                &truth.joints,
+                &body,
+                &static_cell,
+                segmenter.as_ref(),
+                &config,
+            ),
+            EvalRecogniser::TruthLabels => {
+                let Some(labels) = &frame.labels else {
+                    bail!("{}: no labels.png", dir.display());
+                };
+                crate::pipeline::perceive_labelled(
                     &frame,
                     &truth.joints,
                     &body,
                     &static_cell,
-                    segmenter.as_ref(),
+                    Some(labels.data.clone()),
                     &config,
                 )
-                .with_context(|| format!("perceiving {}", dir.display()))?
-                .obstacles
-            }
-            EvalRecogniser::TruthLabels => {
-                if frame.labels.is_none() {
-                    bail!("{}: no labels.png", dir.display());
-                }
-                let prepared = PreparedFrame::new(&frame, None)
-                    .with_context(|| format!("frame {}", dir.display()))?;
-                let mut c = config.clone();
-                c.static_boxes = static_boxes(&static_cell);
-                let spheres = robot_spheres(&body, &truth.joints);
-                perceive(&prepared.view(), &spheres, &c)
-                    .with_context(|| format!("perceiving {}", dir.display()))?
-                    .obstacles
             }
         };
-        let objects: Vec<evade_geometry::Object> = truth
-            .objects
-            .iter()
-            .map(|t| evade_geometry::Object {
-                name: t.name.clone(),
-                shape: t.shape.clone(),
-                pose: t.pose,
-                label: t.label.clone(),
-                color: Some(t.color),
-            })
-            .collect();
+        let obstacles = perceived
+            .with_context(|| format!("perceiving {}", dir.display()))?
+            .obstacles;
+        let objects: Vec<evade_geometry::Object> =
+            truth.objects.iter().map(|t| t.object()).collect();
         let items: Vec<TruthItem> = objects
             .iter()
             .zip(&truth.objects)
@@ -485,21 +475,14 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
         .iter()
         .flat_map(|(d, s, _)| s.unknown.iter().map(move |u| (d, u)))
         .collect();
-    let mut centre: Vec<f64> = known.iter().filter_map(|(_, k)| k.centre_error).collect();
-    centre.sort_by(f64::total_cmp);
+    let centre: Vec<f64> = known.iter().filter_map(|(_, k)| k.centre_error).collect();
     let max_of = |f: fn(&evade_vision::score::KnownScore) -> Option<f64>| {
         known
             .iter()
             .filter_map(|(_, k)| f(k))
             .fold(0.0f64, f64::max)
     };
-    let quantile = |v: &[f64], q: f64| {
-        if v.is_empty() {
-            0.0
-        } else {
-            v[((v.len() - 1) as f64 * q).round() as usize]
-        }
-    };
+    let quantile = |q: f64| evade_vision::fit::quantile(&mut centre.clone(), q).unwrap_or(0.0);
     let within = known
         .iter()
         .filter(|(_, k)| k.within(cfg.known_tolerance))
@@ -523,9 +506,9 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
             "within_1cm": within,
             "missing": missing,
             "centre_error_m": {
-                "median": quantile(&centre, 0.5),
-                "p95": quantile(&centre, 0.95),
-                "max": centre.last().copied().unwrap_or(0.0),
+                "median": quantile(0.5),
+                "p95": quantile(0.95),
+                "max": quantile(1.0),
             },
             "diameter_error_max_m": max_of(|k| k.diameter_error),
             "height_error_max_m": max_of(|k| k.height_error),
