@@ -118,6 +118,56 @@ fn train_fine_tune_eval_predict() {
     let accuracy = report["report"]["global_accuracy"].as_f64().unwrap();
     assert!(accuracy > 0.99, "{report}");
 
+    // A boundary refiner for the RGB-D network, on the frames its split did not train on;
+    // it loads onto that network, and is refused by another.
+    let refiner = dir.join("refine.safetensors");
+    let out = evade()
+        .args(["seg", "train-refine", "--data"])
+        .arg(&data)
+        .arg("--weights")
+        .arg(&rgbd)
+        .args([
+            "--samples-per-frame",
+            "400",
+            "--epochs",
+            "2",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&refiner)
+        .output()
+        .unwrap();
+    ok(&out);
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["train_frames"], 1, "{summary}");
+    assert_eq!(summary["val_frames"], 1, "{summary}");
+    assert_eq!(summary["epochs"].as_array().map(Vec::len), Some(2));
+    let out = evade()
+        .args(["seg", "eval", "--json", "--data"])
+        .arg(&data)
+        .arg("--weights")
+        .arg(&rgbd)
+        .arg("--refiner")
+        .arg(&refiner)
+        .output()
+        .unwrap();
+    ok(&out);
+    let out = evade()
+        .args(["seg", "eval", "--json", "--data"])
+        .arg(&data)
+        .arg("--weights")
+        .arg(&rgb)
+        .arg("--refiner")
+        .arg(&refiner)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--refiner") && err.contains("trained for"),
+        "{err}"
+    );
+
     let labels = dir.join("labels.png");
     let out = evade()
         .args(["seg", "predict"])
@@ -139,7 +189,11 @@ fn train_fine_tune_eval_predict() {
 #[test]
 fn bad_options_exit_2_naming_the_option() {
     let dir = temp("bad");
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
+        (
+            &["seg", "train-refine", "--data", "x", "--hidden", "32"],
+            "--hidden 32",
+        ),
         (
             &["seg", "train", "--data", "x", "--class-weights", "bogus"],
             "--class-weights",

@@ -1,6 +1,8 @@
 //! Inference time of the shipped segmenter on a 960×540 frame (the budget: ≤ 250 ms
-//! on the project's 2-core machine), and of its two halves: the network at its internal
-//! resolution and the full-resolution upsample + arg-max.
+//! on the project's 2-core machine): on the simulated test frame with and without the
+//! boundary refiner (their difference is the refiner's cost), on a synthetic frame with edges
+//! everywhere (the upsampling's and the refiner's worst case), and at the network's internal
+//! resolution.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use evade_seg::Segmenter;
@@ -41,6 +43,26 @@ fn bench_inference(c: &mut Criterion) {
     let depth = depth_ramp(w, h);
     let mut group = c.benchmark_group("seg");
     group.sample_size(20);
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/frame"));
+    let sim = evade_seg::image::read_labelled(dir).and_then(|img| {
+        let d = evade_seg::image::read_depth(dir, img.rgb.width, img.rgb.height)?;
+        Ok((img.rgb, d))
+    });
+    match (sim, Segmenter::embedded_network()) {
+        (Ok((img, d)), Ok(plain)) => {
+            for (name, s) in [("sim_frame_refined", &seg), ("sim_frame_unrefined", &plain)] {
+                group.bench_function(name, |b| {
+                    b.iter(|| {
+                        s.predict_rgbd(img.width, img.height, &img.data, Some(&d))
+                            .map(|l| l.len())
+                            .unwrap_or(0)
+                    })
+                });
+            }
+        }
+        (Err(e), _) => eprintln!("cannot read the test frame: {e}"),
+        (_, Err(e)) => eprintln!("cannot load the shipped network: {e}"),
+    }
     group.bench_function("predict_960x540", |b| {
         b.iter(|| {
             seg.predict_rgbd(w, h, &rgb, Some(&depth))
@@ -48,6 +70,16 @@ fn bench_inference(c: &mut Criterion) {
                 .unwrap_or(0)
         })
     });
+    if let Ok(plain) = Segmenter::embedded_network() {
+        group.bench_function("predict_960x540_unrefined", |b| {
+            b.iter(|| {
+                plain
+                    .predict_rgbd(w, h, &rgb, Some(&depth))
+                    .map(|l| l.len())
+                    .unwrap_or(0)
+            })
+        });
+    }
     let (iw, ih) = (seg.config().input_width, seg.config().input_height);
     let small = frame(iw, ih);
     let small_depth = depth_ramp(iw, ih);

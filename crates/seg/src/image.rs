@@ -88,7 +88,7 @@ pub fn encode_labels_png(width: usize, height: usize, labels: &[u8]) -> Result<V
     Ok(out)
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, SegError> {
+pub(crate) fn read(path: &Path) -> Result<Vec<u8>, SegError> {
     std::fs::read(path).map_err(|source| SegError::Io {
         path: path.to_path_buf(),
         source,

@@ -17,7 +17,8 @@
 //! only crate of the workspace that depends on candle.
 //!
 //! Main types: [`Segmenter`] (load weights, `predict_rgbd(width, height, rgb, depth) ->
-//! labels`), [`Upsampling`] (from the cell scores to pixels),
+//! labels`), [`Upsampling`] (from the cell scores to pixels), [`refine::Refiner`] (a small
+//! perceptron that re-labels the pixels near the upsampled boundaries at full resolution),
 //! [`model::DeepLabV3Plus`] (the network, one file read top to bottom),
 //! [`train::Trainer`] / [`train::run`] (the seed's SGD recipe with checkpoints and resume),
 //! [`eval::Confusion`] (recall, IoU and the row-normalised confusion matrix of the seed's
@@ -30,7 +31,11 @@
 //! depth-guided joint bilateral upsampling ([`upsample`]: the full-resolution image decides
 //! where a boundary runs between two cells, which a quarter-resolution network cannot), and
 //! BatchNorm is folded into the convolutions at export, so the shipped weights are 2 MB of f16
-//! and inference is a handful of convolutions. Why hand-written rather than a crate: there is
+//! and inference is a handful of convolutions. What a quarter-resolution network cannot see
+//! even so (perfect cell scores through the upsampling reach only 0.945 recall of the robot
+//! base), the [`refine`] stage recovers: the pixels within a few pixels of an upsampled
+//! boundary are re-labelled from a 5×5 full-resolution patch of colour, depth and upsampled
+//! probabilities by a 28 kB perceptron trained on the network's own held-out errors. Why hand-written rather than a crate: there is
 //! no DeepLab in candle-transformers, and the network is ~300 lines. Convolutions go through
 //! [`conv`] (im2col + one matrix product, hand-written col2im backward) because candle's own
 //! CPU convolution backward made a training step 2.7× slower and mis-sizes gradients when
@@ -47,6 +52,7 @@ pub mod conv;
 pub mod eval;
 pub mod image;
 pub mod model;
+pub mod refine;
 pub mod segmenter;
 pub mod train;
 pub mod upsample;

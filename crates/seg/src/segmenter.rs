@@ -8,32 +8,52 @@ use candle_nn::VarBuilder;
 use crate::SegError;
 use crate::image::{Rgb, resize_depth_area, resize_rgb_area};
 use crate::model::{DeepLabV3Plus, ModelConfig};
-use crate::upsample::{CellScores, Guide, Upsampling, bilinear_argmax, joint_bilateral_argmax};
+use crate::refine::{FrameView, Refiner};
+use crate::upsample::{
+    CellScores, Guide, Upsampling, bilinear_argmax, joint_bilateral, joint_bilateral_argmax,
+};
 use crate::weights::{self, WeightFile};
 
 /// The shipped weights (BatchNorm folded, `f16`), compiled into the library.
 pub const EMBEDDED_WEIGHTS: &[u8] = include_bytes!("../weights/deeplab_r18.safetensors");
+/// The shipped boundary refiner, trained for [`EMBEDDED_WEIGHTS`] (`f16`).
+pub const EMBEDDED_REFINER: &[u8] = include_bytes!("../weights/refine.safetensors");
 
 /// A DeepLab v3+ network ready for inference on the CPU.
 #[derive(Debug, Clone)]
 pub struct Segmenter {
     model: DeepLabV3Plus,
     upsampling: Upsampling,
+    /// Fingerprint of the weight file the network came from (none for a network in training).
+    network: Option<String>,
+    refiner: Option<Refiner>,
 }
 
 impl Segmenter {
-    /// Loads weights (shipped or a training checkpoint) from a safetensors file.
+    /// Loads a network (shipped weights or a training checkpoint) from a safetensors file,
+    /// without a refiner ([`Segmenter::with_refiner`] adds one trained for it).
     pub fn load(path: &Path) -> Result<Self, SegError> {
-        Self::from_weight_file(weights::read(path)?, &path.display().to_string())
+        Self::from_bytes(&crate::image::read(path)?, &path.display().to_string())
     }
 
-    /// Loads weights from safetensors bytes; `what` names them in errors.
+    /// Loads a network from safetensors bytes, without a refiner; `what` names them in
+    /// errors.
     pub fn from_bytes(bytes: &[u8], what: &str) -> Result<Self, SegError> {
-        Self::from_weight_file(weights::parse(bytes, what)?, what)
+        let mut seg = Self::from_weight_file(weights::parse(bytes, what)?, what)?;
+        seg.network = Some(crate::refine::fingerprint(bytes));
+        Ok(seg)
     }
 
-    /// The weights shipped in `crates/seg/weights/deeplab_r18.safetensors`.
+    /// The network shipped in `crates/seg/weights/deeplab_r18.safetensors` with its boundary
+    /// refiner (`refine.safetensors`).
     pub fn embedded() -> Result<Self, SegError> {
+        let seg = Self::embedded_network()?;
+        let refiner = Refiner::from_bytes(EMBEDDED_REFINER, "embedded refine.safetensors")?;
+        seg.with_refiner(Some(refiner))
+    }
+
+    /// The shipped network alone (what the shipped refiner was trained on).
+    pub fn embedded_network() -> Result<Self, SegError> {
         Self::from_bytes(EMBEDDED_WEIGHTS, "embedded deeplab_r18.safetensors")
     }
 
@@ -47,12 +67,55 @@ impl Segmenter {
         Ok(Self::from_model(model))
     }
 
-    /// Wraps an already built network (e.g. the one being trained).
+    /// Wraps an already built network (e.g. the one being trained), without a refiner.
     pub fn from_model(model: DeepLabV3Plus) -> Self {
         Self {
             model,
             upsampling: Upsampling::default(),
+            network: None,
+            refiner: None,
         }
+    }
+
+    /// The same network with `refiner` re-labelling the upsampled boundaries (`None`: none).
+    /// A refiner only fits the network it was trained for: one trained for another weight
+    /// file, or for another number of classes, is refused.
+    pub fn with_refiner(mut self, refiner: Option<Refiner>) -> Result<Self, SegError> {
+        if let Some(r) = &refiner {
+            if self.network.as_deref() != Some(r.network()) {
+                return Err(SegError::BadWeights {
+                    what: "refiner".into(),
+                    reason: format!(
+                        "it was trained for the network {}, this network is {}",
+                        r.network(),
+                        self.network.as_deref().unwrap_or("one in training")
+                    ),
+                });
+            }
+            if r.config().classes != self.config().classes {
+                return Err(SegError::BadWeights {
+                    what: "refiner".into(),
+                    reason: format!(
+                        "it has {} classes, the network {}",
+                        r.config().classes,
+                        self.config().classes
+                    ),
+                });
+            }
+        }
+        self.refiner = refiner;
+        Ok(self)
+    }
+
+    /// The boundary refiner, if any.
+    pub fn refiner(&self) -> Option<&Refiner> {
+        self.refiner.as_ref()
+    }
+
+    /// The fingerprint of the weight file the network was loaded from
+    /// ([`crate::refine::fingerprint`]).
+    pub fn network_fingerprint(&self) -> Option<&str> {
+        self.network.as_deref()
     }
 
     /// The same network with another way from cell scores to full-resolution labels.
@@ -122,10 +185,7 @@ impl Segmenter {
             height,
             data: rgb.to_vec(),
         };
-        let logits = self.cell_logits(&src, depth.filter(|_| self.needs_depth()))?;
-        let (classes, h, w) = logits.dims3()?;
-        // Channel-last copy so that one cell's class scores are contiguous.
-        let data: Vec<f32> = logits.permute((1, 2, 0))?.flatten_all()?.to_vec1()?;
+        let (data, w, h, classes) = self.cell_scores(&src, depth.filter(|_| self.needs_depth()))?;
         let cells = CellScores {
             width: w,
             height: h,
@@ -146,9 +206,97 @@ impl Segmenter {
                     image_cells: &image_cells,
                     depth: depth.zip(depth_cells.as_deref()),
                 };
-                joint_bilateral_argmax(&cells, &guide, sigma_cells, sigma_colour, sigma_depth)
+                match (&self.refiner, depth) {
+                    (Some(refiner), Some(depth)) => {
+                        let (mut labels, probs) = guided_with_probs(
+                            &cells,
+                            &guide,
+                            (sigma_cells, sigma_colour, sigma_depth),
+                        );
+                        let view = FrameView {
+                            width,
+                            height,
+                            rgb: &src.data,
+                            depth,
+                            probs: &probs,
+                        };
+                        refiner.refine(&view, &mut labels)?;
+                        labels
+                    }
+                    _ => joint_bilateral_argmax(
+                        &cells,
+                        &guide,
+                        sigma_cells,
+                        sigma_colour,
+                        sigma_depth,
+                    ),
+                }
             }
         })
+    }
+
+    /// The guided upsampling's labels and per-pixel class probabilities (`classes` per pixel,
+    /// 255 = 1; all zero where the upsampling found one class all around, i.e. one-hot of
+    /// the label) of a frame with registered depth (metres, `src`'s size), before any
+    /// refinement: what a [`Refiner`] reads, and learns from.
+    pub fn upsampled_probs(
+        &self,
+        src: &Rgb,
+        depth: &[f32],
+    ) -> Result<(Vec<u8>, Vec<u8>), SegError> {
+        let (width, height) = (src.width, src.height);
+        if depth.len() != width * height || src.data.len() != 3 * width * height {
+            return Err(SegError::BadInput(format!(
+                "a {width}×{height} frame needs {} RGB bytes and {} depths, got {} and {}",
+                3 * width * height,
+                width * height,
+                src.data.len(),
+                depth.len()
+            )));
+        }
+        let Upsampling::JointBilateral {
+            sigma_cells,
+            sigma_colour,
+            sigma_depth,
+        } = self.upsampling
+        else {
+            return Err(SegError::BadInput(
+                "upsampled probabilities need the guided upsampling".into(),
+            ));
+        };
+        let (data, w, h, classes) =
+            self.cell_scores(src, Some(depth).filter(|_| self.needs_depth()))?;
+        let cells = CellScores {
+            width: w,
+            height: h,
+            classes,
+            data: &data,
+        };
+        let image_cells = resize_rgb_area(src, w, h);
+        let depth_cells = resize_depth_area(depth, width, height, w, h);
+        let guide = Guide {
+            image: src,
+            image_cells: &image_cells,
+            depth: Some((depth, &depth_cells)),
+        };
+        Ok(guided_with_probs(
+            &cells,
+            &guide,
+            (sigma_cells, sigma_colour, sigma_depth),
+        ))
+    }
+
+    /// The cell logits channel-last (one cell's class scores contiguous), with the grid's
+    /// width, height and the classes.
+    fn cell_scores(
+        &self,
+        src: &Rgb,
+        depth: Option<&[f32]>,
+    ) -> Result<(Vec<f32>, usize, usize, usize), SegError> {
+        let logits = self.cell_logits(src, depth)?;
+        let (classes, h, w) = logits.dims3()?;
+        let data: Vec<f32> = logits.permute((1, 2, 0))?.flatten_all()?.to_vec1()?;
+        Ok((data, w, h, classes))
     }
 
     /// Cell logits (`classes × h × w` at the output stride) of an RGB image, computed at the
@@ -172,4 +320,17 @@ impl Segmenter {
         let logits = self.model.cell_logits(&xs, false)?;
         Ok(logits.squeeze(0)?)
     }
+}
+
+/// The joint bilateral upsampling's labels and its byte probabilities (see
+/// [`Segmenter::upsampled_probs`]); `sigmas` are (cells, colour, depth).
+fn guided_with_probs(
+    cells: &CellScores,
+    guide: &Guide,
+    sigmas: (f32, f32, f32),
+) -> (Vec<u8>, Vec<u8>) {
+    let (width, height) = (guide.image.width, guide.image.height);
+    let mut probs = vec![0u8; width * height * cells.classes];
+    let labels = joint_bilateral(cells, guide, sigmas.0, sigmas.1, sigmas.2, Some(&mut probs));
+    (labels, probs)
 }

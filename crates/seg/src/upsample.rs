@@ -187,6 +187,29 @@ pub(crate) fn joint_bilateral_argmax(
     sigma_colour: f32,
     sigma_depth: f32,
 ) -> Vec<u8> {
+    joint_bilateral(
+        cells,
+        guide_in,
+        sigma_cells,
+        sigma_colour,
+        sigma_depth,
+        None,
+    )
+}
+
+/// [`joint_bilateral_argmax`], also writing the upsampled class probabilities (`classes` per
+/// pixel, in 1/255 steps: 255 = 1) of every pixel whose block has more than one arg-max class
+/// into `probs` when given. The other pixels' entries are left as they are: zero in a zeroed
+/// buffer, read as one-hot of the returned label. (One byte per probability: a dense `f32`
+/// buffer of a 960×540 frame is 16.6 MB, and allocating and writing it cost 8 ms.)
+pub(crate) fn joint_bilateral(
+    cells: &CellScores,
+    guide_in: &Guide,
+    sigma_cells: f32,
+    sigma_colour: f32,
+    sigma_depth: f32,
+    probs_out: Option<&mut [u8]>,
+) -> Vec<u8> {
     let (guide, guide_cells) = (guide_in.image, guide_in.image_cells);
     // Depth weights by |Δd| in millimetres, 0 beyond the table.
     let depth_weight: Vec<f32> = {
@@ -268,69 +291,94 @@ pub(crate) fn joint_bilateral_argmax(
         .map(|i| (-((i * RANGE_STEP) as f32) * inv_r).exp())
         .collect();
     let mut out = vec![0u8; width * height];
-    out.par_chunks_exact_mut(width).enumerate().for_each_init(
-        || vec![0f32; k],
-        |acc, (y, out_row)| {
-            let (y_first, gy) = ys[y];
-            let row_in = &guide.data[y * width * 3..][..width * 3];
-            let depth_row = guide_in.depth.map(|(d, dc)| (&d[y * width..][..width], dc));
-            for (x, o) in out_row.iter_mut().enumerate() {
-                let (x_first, gx) = xs[x];
-                let centre = (y_first + BEFORE).clamp(0, h as isize - 1) as usize * w
-                    + (x_first + BEFORE).clamp(0, w as isize - 1) as usize;
-                if let Some(c) = uniform[centre] {
-                    *o = c;
-                    continue;
-                }
-                let px = &row_in[x * 3..][..3];
-                let pd = depth_row.map_or(0.0, |(d, _)| d[x]);
-                acc.iter_mut().for_each(|a| *a = 0.0);
-                for (tj, &wy) in gy.iter().enumerate() {
-                    if wy == 0.0 {
+    let mut no_probs = Vec::new();
+    let (probs_out, want_probs) = match probs_out {
+        Some(p) => (p, true),
+        None => (no_probs.as_mut_slice(), false),
+    };
+    let prob_rows: Vec<&mut [u8]> = if want_probs {
+        probs_out.chunks_mut(width * k).collect()
+    } else {
+        (0..height).map(|_| <&mut [u8]>::default()).collect()
+    };
+    out.par_chunks_exact_mut(width)
+        .zip(prob_rows)
+        .enumerate()
+        .for_each_init(
+            || vec![0f32; k],
+            |acc, (y, (out_row, prob_row))| {
+                let (y_first, gy) = ys[y];
+                let row_in = &guide.data[y * width * 3..][..width * 3];
+                let depth_row = guide_in.depth.map(|(d, dc)| (&d[y * width..][..width], dc));
+                for (x, o) in out_row.iter_mut().enumerate() {
+                    let (x_first, gx) = xs[x];
+                    let centre = (y_first + BEFORE).clamp(0, h as isize - 1) as usize * w
+                        + (x_first + BEFORE).clamp(0, w as isize - 1) as usize;
+                    if let Some(c) = uniform[centre] {
+                        *o = c;
                         continue;
                     }
-                    let j = (y_first + tj as isize) as usize;
-                    for (ti, &wx) in gx.iter().enumerate() {
-                        if wx == 0.0 {
+                    let px = &row_in[x * 3..][..3];
+                    let pd = depth_row.map_or(0.0, |(d, _)| d[x]);
+                    acc.iter_mut().for_each(|a| *a = 0.0);
+                    for (tj, &wy) in gy.iter().enumerate() {
+                        if wy == 0.0 {
                             continue;
                         }
-                        let q = j * w + (x_first + ti as isize) as usize;
-                        let cq = &guide_cells.data[q * 3..][..3];
-                        let d2: u32 = (0..3)
-                            .map(|t| {
-                                let d = i32::from(px[t]) - i32::from(cq[t]);
-                                (d * d) as u32
-                            })
-                            .sum();
-                        let mut wgt = wy * wx * range[(d2 / RANGE_STEP) as usize];
-                        if let Some((_, dc)) = depth_row {
-                            let qd = dc[q];
-                            if pd > 0.0 && qd > 0.0 {
-                                let mm = ((pd - qd).abs() * 1000.0) as usize;
-                                wgt *= depth_weight.get(mm).copied().unwrap_or(0.0);
+                        let j = (y_first + tj as isize) as usize;
+                        for (ti, &wx) in gx.iter().enumerate() {
+                            if wx == 0.0 {
+                                continue;
+                            }
+                            let q = j * w + (x_first + ti as isize) as usize;
+                            let cq = &guide_cells.data[q * 3..][..3];
+                            let d2: u32 = (0..3)
+                                .map(|t| {
+                                    let d = i32::from(px[t]) - i32::from(cq[t]);
+                                    (d * d) as u32
+                                })
+                                .sum();
+                            let mut wgt = wy * wx * range[(d2 / RANGE_STEP) as usize];
+                            if let Some((_, dc)) = depth_row {
+                                let qd = dc[q];
+                                if pd > 0.0 && qd > 0.0 {
+                                    let mm = ((pd - qd).abs() * 1000.0) as usize;
+                                    wgt *= depth_weight.get(mm).copied().unwrap_or(0.0);
+                                }
+                            }
+                            for (a, &p) in acc.iter_mut().zip(&probs[q * k..][..k]) {
+                                *a += wgt * p;
                             }
                         }
-                        for (a, &p) in acc.iter_mut().zip(&probs[q * k..][..k]) {
-                            *a += wgt * p;
+                    }
+                    let mut arg = (0usize, f32::NEG_INFINITY);
+                    for (c, &a) in acc.iter().enumerate() {
+                        if a > arg.1 {
+                            arg = (c, a);
+                        }
+                    }
+                    // All weights can underflow for a colour unlike every neighbour:
+                    // fall back to the centre cell's class.
+                    *o = if arg.1 > 0.0 {
+                        arg.0 as u8
+                    } else {
+                        best[centre]
+                    };
+                    if want_probs {
+                        let p = &mut prob_row[x * k..][..k];
+                        let total: f32 = acc.iter().sum();
+                        let (from, scale) = if total > 0.0 {
+                            (&acc[..], 255.0 / total)
+                        } else {
+                            (&probs[centre * k..][..k], 255.0)
+                        };
+                        for (v, &a) in p.iter_mut().zip(from) {
+                            *v = (a * scale).round() as u8;
                         }
                     }
                 }
-                let mut arg = (0usize, f32::NEG_INFINITY);
-                for (c, &a) in acc.iter().enumerate() {
-                    if a > arg.1 {
-                        arg = (c, a);
-                    }
-                }
-                // All weights can underflow for a colour unlike every neighbour:
-                // fall back to the centre cell's class.
-                *o = if arg.1 > 0.0 {
-                    arg.0 as u8
-                } else {
-                    best[centre]
-                };
-            }
-        },
-    );
+            },
+        );
     out
 }
 

@@ -28,15 +28,24 @@ pub struct WeightFile {
     pub metadata: HashMap<String, String>,
 }
 
+/// The header metadata of safetensors bytes (`what` names them in errors). Never panics on
+/// bad bytes.
+pub fn metadata(bytes: &[u8], what: &str) -> Result<HashMap<String, String>, SegError> {
+    let (_, header) =
+        safetensors::SafeTensors::read_metadata(bytes).map_err(|e| SegError::BadWeights {
+            what: what.to_string(),
+            reason: format!("{e:?}"),
+        })?;
+    Ok(header.metadata().clone().unwrap_or_default())
+}
+
 /// Parses safetensors bytes (`what` names them in errors). Never panics on bad bytes.
 pub fn parse(bytes: &[u8], what: &str) -> Result<WeightFile, SegError> {
     let bad = |reason: String| SegError::BadWeights {
         what: what.to_string(),
         reason,
     };
-    let (_, header) =
-        safetensors::SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("{e:?}")))?;
-    let metadata = header.metadata().clone().unwrap_or_default();
+    let metadata = metadata(bytes, what)?;
     let config_json = metadata
         .get(ModelConfig::METADATA_KEY)
         .ok_or_else(|| bad(format!("no `{}` metadata", ModelConfig::METADATA_KEY)))?;
@@ -49,6 +58,21 @@ pub fn parse(bytes: &[u8], what: &str) -> Result<WeightFile, SegError> {
     {
         return Err(bad(format!("implausible model config {config:?}")));
     }
+    let tensors = parse_tensors(bytes, what)?;
+    Ok(WeightFile {
+        config,
+        tensors,
+        metadata,
+    })
+}
+
+/// Every tensor of safetensors bytes, converted to `f32`, on the CPU (`what` names them in
+/// errors). Never panics on bad bytes.
+pub fn parse_tensors(bytes: &[u8], what: &str) -> Result<HashMap<String, Tensor>, SegError> {
+    let bad = |reason: String| SegError::BadWeights {
+        what: what.to_string(),
+        reason,
+    };
     let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| bad(format!("{e:?}")))?;
     let mut tensors = HashMap::new();
     for (name, view) in st.tensors() {
@@ -78,20 +102,12 @@ pub fn parse(bytes: &[u8], what: &str) -> Result<WeightFile, SegError> {
         .map_err(|e| bad(format!("tensor `{name}`: {e}")))?;
         tensors.insert(name, t);
     }
-    Ok(WeightFile {
-        config,
-        tensors,
-        metadata,
-    })
+    Ok(tensors)
 }
 
 /// Reads a weight file.
 pub fn read(path: &Path) -> Result<WeightFile, SegError> {
-    let bytes = std::fs::read(path).map_err(|source| SegError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse(&bytes, &path.display().to_string())
+    parse(&crate::image::read(path)?, &path.display().to_string())
 }
 
 /// Serialises `tensors` (stored as `dtype`, `F32` or `F16`) with `config` and `extra`
@@ -107,6 +123,16 @@ pub fn serialize(
         ModelConfig::METADATA_KEY.to_string(),
         serde_json::to_string(config).map_err(|e| SegError::Internal(e.to_string()))?,
     );
+    serialize_tensors(tensors, &metadata, dtype)
+}
+
+/// Serialises `tensors` (stored as `dtype`, `F32` or `F16`) with `metadata` into safetensors
+/// bytes, tensors sorted by name.
+pub fn serialize_tensors(
+    tensors: &HashMap<String, Tensor>,
+    metadata: &HashMap<String, String>,
+    dtype: DType,
+) -> Result<Vec<u8>, SegError> {
     let mut names: Vec<&String> = tensors.keys().collect();
     names.sort();
     let mut buffers = Vec::with_capacity(names.len());
@@ -138,7 +164,7 @@ pub fn serialize(
             .map_err(|e| SegError::Internal(format!("{e:?}")))?;
         views.push((name.clone(), view));
     }
-    safetensors::tensor::serialize(views, &Some(metadata))
+    safetensors::tensor::serialize(views, &Some(metadata.clone()))
         .map_err(|e| SegError::Internal(format!("{e:?}")))
 }
 

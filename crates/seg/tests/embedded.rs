@@ -65,3 +65,45 @@ fn garbage_weights_are_an_error_not_a_panic() {
     let shipped = evade_seg::segmenter::EMBEDDED_WEIGHTS;
     assert!(Segmenter::from_bytes(&shipped[..shipped.len() / 2], "truncated").is_err());
 }
+
+/// The shipped refiner belongs to the shipped network: it loads onto it, not onto another
+/// network, and on the test frame it gets at least as many pixels right as the upsampling.
+#[test]
+fn the_shipped_refiner_fits_the_shipped_network_only() {
+    let seg = Segmenter::embedded().expect("shipped weights load");
+    let refiner = seg
+        .refiner()
+        .expect("the shipped segmenter refines")
+        .clone();
+    assert_eq!(
+        Some(refiner.network()),
+        seg.network_fingerprint(),
+        "trained for the shipped network"
+    );
+    // The same network stored as another file (another fingerprint) refuses it.
+    let file = evade_seg::weights::parse(evade_seg::segmenter::EMBEDDED_WEIGHTS, "shipped")
+        .expect("shipped weights parse");
+    let mut extra = file.metadata.clone();
+    extra.insert("note".into(), "re-saved".into());
+    let bytes =
+        evade_seg::weights::serialize(&file.tensors, &file.config, &extra, candle_core::DType::F16)
+            .expect("serialise");
+    let other = Segmenter::from_bytes(&bytes, "re-saved").expect("re-saved network loads");
+    let e = other
+        .with_refiner(Some(refiner.clone()))
+        .expect_err("another network");
+    assert!(e.to_string().contains("trained for"), "{e}");
+    let img = read_labelled(frame_dir()).expect("test frame");
+    let depth = read_depth(frame_dir(), img.rgb.width, img.rgb.height).expect("test depth");
+    let (w, h) = (img.rgb.width, img.rgb.height);
+    let right = |s: &Segmenter| {
+        let pred = s.predict_rgbd(w, h, &img.rgb.data, Some(&depth)).unwrap();
+        pred.iter().zip(&img.labels).filter(|(p, t)| p == t).count()
+    };
+    let plain = Segmenter::embedded_network().unwrap();
+    let (with, without) = (right(&seg), right(&plain));
+    assert!(
+        with >= without,
+        "refined {with} pixels right, unrefined {without}"
+    );
+}

@@ -69,3 +69,23 @@ fn weight_parser_never_panics() {
         let _ = evade_seg::weights::parse(&v, "smoke");
     }
 }
+
+#[test]
+fn refiner_parser_never_panics() {
+    let valid = evade_seg::segmenter::EMBEDDED_REFINER;
+    assert!(evade_seg::refine::Refiner::from_bytes(valid, "shipped").is_ok());
+    let mut rng = StdRng::seed_from_u64(13);
+    for input in mutations(valid, &mut rng, 600) {
+        let _ = evade_seg::refine::Refiner::from_bytes(&input, "smoke");
+    }
+    // Whole file, a few bytes of its header (shapes, config JSON) changed.
+    let header = u64::from_le_bytes(valid[..8].try_into().expect("8 bytes")) as usize + 8;
+    for _ in 0..300 {
+        let mut v = valid.to_vec();
+        for _ in 0..3 {
+            let j = rng.random_range(8..header.min(v.len()));
+            v[j] = rng.random();
+        }
+        let _ = evade_seg::refine::Refiner::from_bytes(&v, "smoke");
+    }
+}

@@ -360,6 +360,10 @@ pub struct PerceiveEvalArgs {
     /// Segmentation weights for `--recogniser cnn` (default: the shipped ones).
     #[arg(long)]
     weights: Option<PathBuf>,
+    /// Boundary refiner for `--recogniser cnn`: a file trained for --weights' network, or
+    /// `none` (default: the shipped refiner with the shipped network, none with --weights).
+    #[arg(long)]
+    refiner: Option<String>,
     /// Scene giving the robot and the static cell (table, wall): a built-in name or a scene
     /// file.
     #[arg(long, default_value = "seed-cell")]
@@ -408,11 +412,7 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
     let body = cell.robot.body().context("robot body of the scene")?;
     let static_cell = crate::pipeline::static_objects(&cell);
     let segmenter = match a.recogniser {
-        EvalRecogniser::Cnn => Some(match &a.weights {
-            Some(p) => evade_seg::Segmenter::load(p)
-                .with_context(|| format!("--weights {}", p.display()))?,
-            None => evade_seg::Segmenter::embedded().context("the shipped weights")?,
-        }),
+        EvalRecogniser::Cnn => Some(crate::cmd::seg::segmenter(&a.weights, &a.refiner)?),
         _ => None,
     };
     let config = read_config(a.config.as_deref())?;

@@ -1,8 +1,9 @@
-//! `evade seg train | eval | predict`: the DeepLab v3+ segmenter of evade-seg.
+//! `evade seg train | eval | predict | train-refine`: the DeepLab v3+ segmenter of evade-seg.
 //!
 //! `train` runs the seed's recipe by default (flags override each hyper-parameter) and prints
 //! a JSON summary on stdout; `eval` prints the per-class table and the normalised confusion
-//! matrix (or JSON with `--json`); `predict` writes a `labels.png` of class ids.
+//! matrix (or JSON with `--json`); `predict` writes a `labels.png` of class ids;
+//! `train-refine` trains a network's boundary refiner and prints its JSON summary.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,6 +12,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use evade_seg::eval::Confusion;
 use evade_seg::model::ModelConfig;
+use evade_seg::refine::{self, RefineTrainOptions, Refiner, RefinerConfig};
 use evade_seg::train::{self, ClassWeighting, Split, TrainOptions, TrainRun};
 use evade_seg::{Segmenter, Upsampling};
 
@@ -23,6 +25,8 @@ pub enum SegCommand {
     Eval(EvalArgs),
     /// Write the predicted class id of every pixel of a frame as an 8-bit PNG.
     Predict(PredictArgs),
+    /// Train the boundary refiner of a trained network on frames it was not trained on.
+    TrainRefine(TrainRefineArgs),
 }
 
 /// `evade seg train`.
@@ -97,6 +101,59 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
+/// `evade seg train-refine`.
+#[derive(Args, Debug)]
+pub struct TrainRefineArgs {
+    /// Frame directories, or directories holding frame directories: the network's training
+    /// data. The refiner learns from the frames the network's seeded split did *not* train
+    /// on (its validation and test 40 %), so that it sees the network's held-out errors.
+    #[arg(long, required = true, num_args = 1..)]
+    pub data: Vec<PathBuf>,
+    /// The network (default: the shipped one).
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// Seed of the network's 60/20/20 split (its training run's --seed).
+    #[arg(long, default_value_t = 1)]
+    pub split_seed: u64,
+    /// Candidate pixels drawn per frame.
+    #[arg(long, default_value_t = 6000)]
+    pub samples_per_frame: usize,
+    /// Use at most this many frames (0: all of them).
+    #[arg(long, default_value_t = 0)]
+    pub max_frames: usize,
+    /// Passes over the samples.
+    #[arg(long, default_value_t = RefineTrainOptions::default().epochs)]
+    pub epochs: usize,
+    /// Samples per step.
+    #[arg(long, default_value_t = RefineTrainOptions::default().batch)]
+    pub batch: usize,
+    /// Peak learning rate (Adam, cosine decay).
+    #[arg(long, default_value_t = RefineTrainOptions::default().lr)]
+    pub lr: f64,
+    /// Widths of the two hidden layers, `A,B`.
+    #[arg(long, default_value = "32,32")]
+    pub hidden: String,
+    /// Spacing of the 5×5 patch points, pixels.
+    #[arg(long, default_value_t = RefinerConfig::shipped(8).step)]
+    pub step: usize,
+    /// Re-label pixels within this many pixels of a label change.
+    #[arg(long, default_value_t = RefinerConfig::shipped(8).radius)]
+    pub radius: usize,
+    /// Side of the centred square of patch points whose upsampled probabilities are
+    /// features: 3 or 5.
+    #[arg(long, default_value_t = RefinerConfig::shipped(8).probs_side)]
+    pub probs_side: usize,
+    /// Seed of the sampling, shuffling and initial weights.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output weights (f16 safetensors).
+    #[arg(long, default_value = "refine.safetensors")]
+    pub out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
 /// `evade seg eval`.
 #[derive(Args, Debug)]
 pub struct EvalArgs {
@@ -106,6 +163,10 @@ pub struct EvalArgs {
     /// Weights (default: the shipped ones).
     #[arg(long)]
     pub weights: Option<PathBuf>,
+    /// Boundary refiner: a file trained for --weights' network, or `none` (default: the
+    /// shipped refiner with the shipped network, none with --weights).
+    #[arg(long)]
+    pub refiner: Option<String>,
     /// Which part of the seeded 60/20/20 split to evaluate: all, train, val, test.
     #[arg(long, default_value = "all")]
     pub split: String,
@@ -137,6 +198,10 @@ pub struct PredictArgs {
     /// Weights (default: the shipped ones).
     #[arg(long)]
     pub weights: Option<PathBuf>,
+    /// Boundary refiner: a file trained for --weights' network, or `none` (default: the
+    /// shipped refiner with the shipped network, none with --weights).
+    #[arg(long)]
+    pub refiner: Option<String>,
     /// From cell scores to pixels: guided (joint bilateral, colour- and depth-guided; or
     /// `guided:σcells,σcolour,σdepth`, e.g. `guided:3,8,0.1`) or bilinear.
     #[arg(long, default_value = "guided")]
@@ -149,13 +214,26 @@ pub fn seg(command: &SegCommand) -> Result<ExitCode> {
         SegCommand::Train(a) => train_cmd(a),
         SegCommand::Eval(a) => eval_cmd(a),
         SegCommand::Predict(a) => predict_cmd(a),
+        SegCommand::TrainRefine(a) => train_refine_cmd(a),
     }
 }
 
-fn segmenter(weights: &Option<PathBuf>) -> Result<Segmenter> {
-    match weights {
-        Some(p) => Segmenter::load(p).with_context(|| format!("--weights {}", p.display())),
-        None => Segmenter::embedded().context("the shipped weights"),
+/// The network of `--weights` (default: the shipped one) with the refiner of `--refiner`.
+pub(crate) fn segmenter(weights: &Option<PathBuf>, refiner: &Option<String>) -> Result<Segmenter> {
+    let network = match weights {
+        Some(p) => Segmenter::load(p).with_context(|| format!("--weights {}", p.display()))?,
+        None if refiner.is_none() => return Segmenter::embedded().context("the shipped weights"),
+        None => Segmenter::embedded_network().context("the shipped weights")?,
+    };
+    match refiner.as_deref() {
+        None | Some("none") => Ok(network),
+        Some(path) => {
+            let r = Refiner::load(std::path::Path::new(path))
+                .with_context(|| format!("--refiner {path}"))?;
+            network
+                .with_refiner(Some(r))
+                .with_context(|| format!("--refiner {path}"))
+        }
     }
 }
 
@@ -271,7 +349,7 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
         .as_deref()
         .map(|s| parse_dims(s, "--oracle"))
         .transpose()?;
-    let seg = segmenter(&a.weights)?.with_upsampling(up);
+    let seg = segmenter(&a.weights, &a.refiner)?.with_upsampling(up);
     let frames = train::list_frames(&a.data)?;
     let frames = train::split_frames(&frames, split, a.seed);
     if frames.is_empty() {
@@ -380,10 +458,158 @@ fn upsampling(name: &str) -> Result<Upsampling> {
 }
 
 fn predict_cmd(a: &PredictArgs) -> Result<ExitCode> {
-    let seg = segmenter(&a.weights)?.with_upsampling(upsampling(&a.upsample)?);
+    let seg = segmenter(&a.weights, &a.refiner)?.with_upsampling(upsampling(&a.upsample)?);
     let rgb = evade_seg::image::read_color(&a.frame_dir)?;
     let depth = frame_depth(&seg, &a.frame_dir, rgb.width, rgb.height)?;
     let labels = seg.predict_rgbd(rgb.width, rgb.height, &rgb.data, depth.as_deref())?;
     evade_seg::image::write_labels(&a.out, rgb.width, rgb.height, &labels)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn train_refine_cmd(a: &TrainRefineArgs) -> Result<ExitCode> {
+    let hidden: Vec<usize> = a
+        .hidden
+        .split(',')
+        .map(|v| v.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .ok()
+        .filter(|v: &Vec<usize>| v.len() == 2 && v.iter().all(|&h| h > 0))
+        .with_context(|| {
+            format!(
+                "--hidden {}: expected two positive widths, e.g. 32,32",
+                a.hidden
+            )
+        })?;
+    if !(a.lr > 0.0 && a.lr.is_finite()) {
+        bail!("--lr {}: expected a positive number", a.lr);
+    }
+    if a.batch == 0 || a.epochs == 0 || a.samples_per_frame == 0 {
+        bail!("--batch, --epochs and --samples-per-frame must be at least 1");
+    }
+    if a.probs_side != 3 && a.probs_side != 5 {
+        bail!("--probs-side {}: expected 3 or 5", a.probs_side);
+    }
+    if a.step == 0 || a.step > 64 || a.radius > 64 {
+        bail!(
+            "--step {} / --radius {}: expected 1..=64 / 0..=64",
+            a.step,
+            a.radius
+        );
+    }
+    let network = match &a.weights {
+        Some(p) => Segmenter::load(p).with_context(|| format!("--weights {}", p.display()))?,
+        None => Segmenter::embedded_network().context("the shipped weights")?,
+    };
+    if !network.needs_depth() {
+        bail!("the boundary refiner reads depth; this network is colour-only");
+    }
+    let fingerprint = network
+        .network_fingerprint()
+        .context("the network has no weight file")?
+        .to_string();
+    let config = RefinerConfig {
+        classes: network.config().classes,
+        hidden: [hidden[0], hidden[1]],
+        step: a.step,
+        radius: a.radius,
+        probs_side: a.probs_side,
+    };
+    let all = train::list_frames(&a.data)?;
+    let mut frames = train::split_frames(&all, Split::Val, a.split_seed);
+    frames.extend(train::split_frames(&all, Split::Test, a.split_seed));
+    frames.sort();
+    if a.max_frames > 0 {
+        // An even spread over the sorted frames (every data directory contributes).
+        let n = frames.len();
+        frames = (0..a.max_frames.min(n))
+            .map(|i| frames[i * n / a.max_frames.min(n)].clone())
+            .collect();
+    }
+    // Every eighth frame validates (the last one, of fewer than eight).
+    let n = frames.len();
+    let (val_frames, train_frames): (Vec<_>, Vec<_>) = frames
+        .iter()
+        .cloned()
+        .enumerate()
+        .partition(|(i, _)| i % 8 == 7 || (n < 8 && i + 1 == n));
+    let strip = |v: Vec<(usize, PathBuf)>| v.into_iter().map(|(_, p)| p).collect::<Vec<_>>();
+    let (train_frames, val_frames) = (strip(train_frames), strip(val_frames));
+    if train_frames.is_empty() || val_frames.is_empty() {
+        bail!(
+            "{} frames outside the network's training split: too few to train and validate on",
+            frames.len()
+        );
+    }
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(frames.len() as u64)
+    };
+    bar.set_message("network over the frames");
+    let train_set = refine::collect(
+        &network,
+        &config,
+        &train_frames,
+        a.samples_per_frame,
+        a.seed,
+        &bar,
+    )?;
+    let val_set = refine::collect(
+        &network,
+        &config,
+        &val_frames,
+        a.samples_per_frame,
+        a.seed ^ 1,
+        &bar,
+    )?;
+    bar.finish_and_clear();
+    let before = refine::baseline(&config, &val_set)?.report();
+    eprintln!(
+        "{} training samples from {} frames, {} validation samples from {} frames; upsampling \
+         alone: {:.4} of the validation candidates right",
+        train_set.len(),
+        train_set.frames,
+        val_set.len(),
+        val_set.frames,
+        before.global_accuracy
+    );
+    let options = RefineTrainOptions {
+        epochs: a.epochs,
+        batch: a.batch,
+        lr: a.lr,
+        seed: a.seed,
+        ..RefineTrainOptions::default()
+    };
+    let started = std::time::Instant::now();
+    let trained = refine::train(
+        config,
+        &fingerprint,
+        &train_set,
+        &val_set,
+        &options,
+        |e, loss, c| {
+            eprintln!(
+                "epoch {e}: loss {loss:.5}, validation candidates right {:.4} ({:.0} s)",
+                c.report().global_accuracy,
+                started.elapsed().as_secs_f64()
+            );
+        },
+    )?;
+    let after = refine::evaluate(&trained.refiner, &val_set)?.report();
+    let summary = serde_json::json!({
+        "config": config,
+        "network": fingerprint,
+        "train_frames": train_set.frames,
+        "train_samples": train_set.len(),
+        "val_frames": val_set.frames,
+        "val_samples": val_set.len(),
+        "epochs": trained.epochs.iter().map(|(l, acc)| serde_json::json!({"loss": l, "val_accuracy": acc})).collect::<Vec<_>>(),
+        "val_candidates_before": before,
+        "val_candidates_after": after,
+    });
+    refine::save(&trained, &a.out, &serde_json::to_string(&summary)?)
+        .with_context(|| format!("--out {}", a.out.display()))?;
+    eprintln!("{}", after.to_table());
+    println!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(ExitCode::SUCCESS)
 }
