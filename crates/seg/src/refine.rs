@@ -740,7 +740,7 @@ pub struct RefineTrainOptions {
 impl Default for RefineTrainOptions {
     fn default() -> Self {
         Self {
-            epochs: 4,
+            epochs: 10,
             batch: 4096,
             lr: 2e-3,
             weight_decay: 1e-4,

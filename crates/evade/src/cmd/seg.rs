@@ -115,8 +115,9 @@ pub struct TrainRefineArgs {
     /// Seed of the network's 60/20/20 split (its training run's --seed).
     #[arg(long, default_value_t = 1)]
     pub split_seed: u64,
-    /// Candidate pixels drawn per frame.
-    #[arg(long, default_value_t = 6000)]
+    /// Candidate pixels drawn per frame (the default over 630 frames holds 15 M samples,
+    /// 5.3 GB as f16).
+    #[arg(long, default_value_t = 24000)]
     pub samples_per_frame: usize,
     /// Use at most this many frames (0: all of them).
     #[arg(long, default_value_t = 0)]
