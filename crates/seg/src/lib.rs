@@ -35,8 +35,10 @@
 //! even so (perfect cell scores through the upsampling reach only 0.945 recall of the robot
 //! base), the [`refine`] stage recovers: the pixels within a few pixels of an upsampled
 //! boundary are re-labelled from a 5×5 full-resolution patch of colour, depth and upsampled
-//! probabilities by a 20 kB perceptron trained on the network's own held-out errors. Why hand-written rather than a crate: there is
-//! no DeepLab in candle-transformers, and the network is ~300 lines. Convolutions go through
+//! probabilities by a 20 kB perceptron trained on the network's own held-out errors.
+//!
+//! Why hand-written rather than a crate: there is no DeepLab in candle-transformers, and the
+//! network is ~300 lines. Convolutions go through
 //! [`conv`] (im2col + one matrix product, hand-written col2im backward) because candle's own
 //! CPU convolution backward made a training step 2.7× slower and mis-sizes gradients when
 //! height and width differ in parity.

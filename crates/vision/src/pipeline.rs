@@ -526,12 +526,28 @@ pub fn perceive(
         candidates.extend(extra);
     }
     // Candidate cells inside a fitted known object are part of it (edge pixels the
-    // recogniser missed).
+    // recogniser missed) — unless they hold more points than the object itself: then the
+    // fit is a speck of a known class inside something else (a few pixels of an unknown box
+    // labelled obj2, fitted with the class's prior radius), and absorbing the cells would
+    // cut a hole, and its shadow, out of that object. They stay unknown candidates; the
+    // known obstacle stays too.
+    let inside = |i: usize, o: &Obstacle| o.contains(grid.points[i].as_dvec3(), cfg.known_margin);
+    let absorbs: Vec<bool> = obstacles
+        .iter()
+        .map(|o: &Obstacle| {
+            let claimed: usize = kept
+                .iter()
+                .filter(|&&i| inside(i, o))
+                .map(|&i| grid.counts[i] as usize)
+                .sum();
+            claimed <= o.points
+        })
+        .collect();
     kept.retain(|&i| {
-        let p = grid.points[i].as_dvec3();
         !obstacles
             .iter()
-            .any(|o: &Obstacle| o.contains(p, cfg.known_margin))
+            .zip(&absorbs)
+            .any(|(o, &absorbs)| absorbs && inside(i, o))
     });
     timings.fitting = secs(t);
 

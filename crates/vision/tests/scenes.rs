@@ -369,3 +369,94 @@ fn an_unknown_object_partly_behind_another_is_covered() {
         check(&scene, &p, what);
     }
 }
+
+/// Validation 2 with an unknown box in the open, a thin strip of whose pixels is labelled as
+/// the mahogany class (a segmenter's mistake seen on a random layout): the strip is fitted as
+/// an obj2 cylinder of the class's prior radius inside the box, and the box must still be
+/// covered as a whole, not with a hole (and no shadow) where that cylinder is (69 % covered
+/// when the cylinder absorbed the box's cells).
+#[test]
+fn a_known_speck_inside_an_unknown_object_does_not_cut_it() {
+    let mut scene = validation_2();
+    let size = DVec3::new(0.12, 0.12, 0.12);
+    scene.objects.push(evade_geometry::Object {
+        name: "speckled_box".into(),
+        shape: evade_geometry::Shape::Box { size },
+        pose: evade_kinematics::Pose::from_translation(DVec3::new(
+            0.20,
+            0.45,
+            -0.01 + size.z / 2.0,
+        )),
+        label: Some("unknown".into()),
+        color: Some([150, 60, 150]),
+    });
+    let q = scene.start.expect("start");
+    let mut frame = render(&scene, &q, 17);
+    let labels = frame.labels.as_mut().expect("labels");
+    let w = labels.width as usize;
+    let unknown: Vec<usize> = (0..labels.data.len())
+        .filter(|&i| labels.data[i] == 7)
+        .collect();
+    assert!(
+        unknown.len() > 1000,
+        "box barely visible: {} pixels",
+        unknown.len()
+    );
+    // A strip 6 pixels wide over the box's whole height, a third of the way into its
+    // silhouette, labelled obj2.
+    let (x0, x1) = unknown.iter().fold((usize::MAX, 0), |(lo, hi), &i| {
+        (lo.min(i % w), hi.max(i % w))
+    });
+    let (y0, y1) = unknown.iter().fold((usize::MAX, 0), |(lo, hi), &i| {
+        (lo.min(i / w), hi.max(i / w))
+    });
+    let cx = x0 + (x1 - x0) / 3;
+    let mut speck = 0;
+    for y in y0..=y1 {
+        for x in cx - 3..cx + 3 {
+            if labels.data[y * w + x] == 7 {
+                labels.data[y * w + x] = 2;
+                speck += 1;
+            }
+        }
+    }
+    assert!(speck >= 60, "strip of {speck} pixels");
+    let p = run(&scene, &q, &frame, true);
+    assert!(
+        p.obstacles
+            .obstacles
+            .iter()
+            .any(|o| o.label == ObstacleLabel::Obj2 && o.points < 1000),
+        "the strip is fitted as a small obj2 cylinder: {:#?}",
+        p.obstacles
+    );
+    // The strip adds obstacles (its cylinder, its own few unknown cells), so not `check`'s
+    // one obstacle per object: coverage and no false obstacles.
+    let truth: Vec<TruthItem> = scene
+        .objects
+        .iter()
+        .map(|object| TruthItem {
+            object,
+            visible_pixels: None,
+        })
+        .collect();
+    let s = score_frame(
+        &truth,
+        &p.obstacles.obstacles,
+        DVec3::ZERO,
+        1.0,
+        &ScoreConfig::default(),
+    );
+    let boxed = s
+        .unknown
+        .iter()
+        .find(|u| u.name == "speckled_box")
+        .expect("the box is scored");
+    assert!(
+        boxed.coverage >= 0.95,
+        "speckled box only {:.1} % covered: {:#?}",
+        100.0 * boxed.coverage,
+        p.obstacles
+    );
+    assert!(s.false_obstacles.is_empty(), "{:?}", s.false_obstacles);
+}
