@@ -313,6 +313,29 @@ fn touching_cylinders_of_one_class_are_two_obstacles() {
     }
 }
 
+/// The indices of the pixels of `class`, and their extent `(x0, x1, y0, y1)` in an image of
+/// width `w` (inclusive).
+fn pixels_of(labels: &[u8], class: u8, w: usize) -> (Vec<usize>, (usize, usize, usize, usize)) {
+    let pixels: Vec<usize> = (0..labels.len()).filter(|&i| labels[i] == class).collect();
+    let extent = pixels
+        .iter()
+        .fold((usize::MAX, 0, usize::MAX, 0), |(x0, x1, y0, y1), &i| {
+            (x0.min(i % w), x1.max(i % w), y0.min(i / w), y1.max(i / w))
+        });
+    (pixels, extent)
+}
+
+/// An unknown box standing on the table (its bottom at the table top, z = −0.01).
+fn unknown_box(name: &str, size: DVec3, x: f64, y: f64, color: [u8; 3]) -> evade_geometry::Object {
+    evade_geometry::Object {
+        name: name.into(),
+        shape: evade_geometry::Shape::Box { size },
+        pose: evade_kinematics::Pose::from_translation(DVec3::new(x, y, -0.01 + size.z / 2.0)),
+        label: Some("unknown".into()),
+        color: Some(color),
+    }
+}
+
 /// Validation 2 with the left half of the mahogany cylinder's pixels labelled as the orange
 /// one (a segmenter's mistake): the two fits interpenetrate, so they are one object, and its
 /// size says which.
@@ -323,17 +346,12 @@ fn one_cylinder_labelled_with_two_classes_is_one_obstacle() {
     let mut frame = render(&scene, &q, 15);
     let labels = frame.labels.as_mut().expect("labels");
     let w = labels.width as usize;
-    let obj2: Vec<usize> = (0..labels.data.len())
-        .filter(|&i| labels.data[i] == 2)
-        .collect();
+    let (obj2, (lo, hi, _, _)) = pixels_of(&labels.data, 2, w);
     assert!(
         obj2.len() > 200,
         "obj2 barely visible: {} pixels",
         obj2.len()
     );
-    let (lo, hi) = obj2.iter().fold((usize::MAX, 0), |(lo, hi), &i| {
-        (lo.min(i % w), hi.max(i % w))
-    });
     let mid = (lo + hi) / 2;
     for &i in &obj2 {
         if i % w < mid {
@@ -350,18 +368,13 @@ fn one_cylinder_labelled_with_two_classes_is_one_obstacle() {
 #[test]
 fn an_unknown_object_partly_behind_another_is_covered() {
     let mut scene = validation_2();
-    let size = DVec3::new(0.12, 0.08, 0.15);
-    scene.objects.push(evade_geometry::Object {
-        name: "hidden_box".into(),
-        shape: evade_geometry::Shape::Box { size },
-        pose: evade_kinematics::Pose::from_translation(DVec3::new(
-            -0.10,
-            0.16,
-            -0.01 + size.z / 2.0,
-        )),
-        label: Some("unknown".into()),
-        color: Some([40, 160, 90]),
-    });
+    scene.objects.push(unknown_box(
+        "hidden_box",
+        DVec3::new(0.12, 0.08, 0.15),
+        -0.10,
+        0.16,
+        [40, 160, 90],
+    ));
     let q = scene.start.expect("start");
     let frame = render(&scene, &q, 16);
     for (labels, what) in [(true, "behind labels"), (false, "behind label-free")] {
@@ -378,25 +391,18 @@ fn an_unknown_object_partly_behind_another_is_covered() {
 #[test]
 fn a_known_speck_inside_an_unknown_object_does_not_cut_it() {
     let mut scene = validation_2();
-    let size = DVec3::new(0.12, 0.12, 0.12);
-    scene.objects.push(evade_geometry::Object {
-        name: "speckled_box".into(),
-        shape: evade_geometry::Shape::Box { size },
-        pose: evade_kinematics::Pose::from_translation(DVec3::new(
-            0.20,
-            0.45,
-            -0.01 + size.z / 2.0,
-        )),
-        label: Some("unknown".into()),
-        color: Some([150, 60, 150]),
-    });
+    scene.objects.push(unknown_box(
+        "speckled_box",
+        DVec3::splat(0.12),
+        0.20,
+        0.45,
+        [150, 60, 150],
+    ));
     let q = scene.start.expect("start");
     let mut frame = render(&scene, &q, 17);
     let labels = frame.labels.as_mut().expect("labels");
     let w = labels.width as usize;
-    let unknown: Vec<usize> = (0..labels.data.len())
-        .filter(|&i| labels.data[i] == 7)
-        .collect();
+    let (unknown, (x0, x1, y0, y1)) = pixels_of(&labels.data, 7, w);
     assert!(
         unknown.len() > 1000,
         "box barely visible: {} pixels",
@@ -404,12 +410,6 @@ fn a_known_speck_inside_an_unknown_object_does_not_cut_it() {
     );
     // A strip 6 pixels wide over the box's whole height, a third of the way into its
     // silhouette, labelled obj2.
-    let (x0, x1) = unknown.iter().fold((usize::MAX, 0), |(lo, hi), &i| {
-        (lo.min(i % w), hi.max(i % w))
-    });
-    let (y0, y1) = unknown.iter().fold((usize::MAX, 0), |(lo, hi), &i| {
-        (lo.min(i / w), hi.max(i / w))
-    });
     let cx = x0 + (x1 - x0) / 3;
     let mut speck = 0;
     for y in y0..=y1 {
