@@ -102,7 +102,8 @@ impl RefinerConfig {
         PATCH * PATCH * 4 + (self.probs_side * self.probs_side / 2) * self.classes
     }
 
-    fn check(&self) -> Result<(), String> {
+    /// Whether the shape is one this crate can build and run: what is wrong, if not.
+    pub fn validate(&self) -> Result<(), String> {
         if self.classes == 0 || self.classes > 256 {
             return Err(format!("{} classes", self.classes));
         }
@@ -161,7 +162,7 @@ pub struct FrameView<'a> {
 
 impl Refiner {
     fn build(config: RefinerConfig, network: String, vb: &VarBuilder) -> Result<Self, SegError> {
-        config.check().map_err(SegError::BadInput)?;
+        config.validate().map_err(SegError::BadInput)?;
         let [h1, h2] = config.hidden;
         let l1 = candle_nn::linear(config.features(), h1, vb.pp("l1"))?;
         let l2 = candle_nn::linear(h1, h2, vb.pp("l2"))?;
@@ -202,7 +203,7 @@ impl Refiner {
         )
         .map_err(|e| bad(format!("`{}` metadata: {e}", RefinerConfig::METADATA_KEY)))?;
         config
-            .check()
+            .validate()
             .map_err(|e| bad(format!("implausible config: {e}")))?;
         let network = metadata
             .get(RefinerConfig::NETWORK_KEY)
@@ -501,24 +502,14 @@ pub fn candidates(labels: &[u8], width: usize, height: usize, radius: usize) -> 
             let is_edge = |x: usize| {
                 (x + 1 < width && row[x + 1] != row[x]) || below.is_some_and(|b| b[x] != row[x])
             };
-            // Mark [x − radius, x + radius] around every edge pixel, as one sweep.
-            let mut until: Option<usize> = None;
-            let mut next_edge = (0..width).find(|&x| is_edge(x));
+            // edges[x]: edge pixels left of x; x is marked when [x − radius, x + radius]
+            // holds one.
+            let mut edges = vec![0u32; width + 1];
+            for x in 0..width {
+                edges[x + 1] = edges[x] + u32::from(is_edge(x));
+            }
             for (x, o) in out.iter_mut().enumerate() {
-                if let Some(e) = next_edge
-                    && e <= x + radius
-                {
-                    until = Some(e + radius);
-                    next_edge = (e + 1..width).find(|&x| is_edge(x));
-                    // Later edges within reach only extend `until`.
-                    while let Some(e2) = next_edge
-                        && e2 <= x + radius
-                    {
-                        until = Some(e2 + radius);
-                        next_edge = (e2 + 1..width).find(|&x| is_edge(x));
-                    }
-                }
-                *o = until.is_some_and(|u| x <= u);
+                *o = edges[(x + radius + 1).min(width)] > edges[x.saturating_sub(radius)];
             }
         });
     // Vertical pass over the row marks.
@@ -757,6 +748,8 @@ pub struct Trained {
     pub vars: VarMap,
     /// Per epoch: mean training loss, validation accuracy on the candidate pixels.
     pub epochs: Vec<(f64, f64)>,
+    /// The confusion on the validation candidates after the last epoch.
+    pub validation: Confusion,
 }
 
 /// Trains a refiner for the network with fingerprint `network` on `train`, reporting the
@@ -793,6 +786,7 @@ pub fn train(
     let total = (steps_per_epoch * options.epochs) as f64;
     let mut step = 0usize;
     let mut epochs = Vec::new();
+    let mut validation = Confusion::new(config.classes);
     for epoch in 1..=options.epochs {
         let mut order: Vec<usize> = (0..train.len()).collect();
         order.shuffle(&mut rng);
@@ -811,15 +805,16 @@ pub fn train(
             opt.backward_step(&loss)?;
             step += 1;
         }
-        let confusion = evaluate(&refiner, val)?;
+        validation = evaluate(&refiner, val)?;
         let loss = loss_sum / steps_per_epoch as f64;
-        on_epoch(epoch, loss, &confusion);
-        epochs.push((loss, confusion.report().global_accuracy));
+        on_epoch(epoch, loss, &validation);
+        epochs.push((loss, validation.report().global_accuracy));
     }
     Ok(Trained {
         refiner,
         vars,
         epochs,
+        validation,
     })
 }
 
@@ -1113,6 +1108,7 @@ mod tests {
             refiner: untrained(RefinerConfig::shipped(8)).0,
             vars,
             epochs: vec![],
+            validation: Confusion::new(8),
         };
         let dir = std::env::temp_dir().join(format!("evade-refine-bad-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

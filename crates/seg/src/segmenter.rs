@@ -185,6 +185,20 @@ impl Segmenter {
             height,
             data: rgb.to_vec(),
         };
+        if let (Some(refiner), Some(depth), Upsampling::JointBilateral { .. }) =
+            (&self.refiner, depth, self.upsampling)
+        {
+            let (mut labels, probs) = self.upsampled_probs(&src, depth)?;
+            let view = FrameView {
+                width,
+                height,
+                rgb: &src.data,
+                depth,
+                probs: &probs,
+            };
+            refiner.refine(&view, &mut labels)?;
+            return Ok(labels);
+        }
         let (data, w, h, classes) = self.cell_scores(&src, depth.filter(|_| self.needs_depth()))?;
         let cells = CellScores {
             width: w,
@@ -206,31 +220,7 @@ impl Segmenter {
                     image_cells: &image_cells,
                     depth: depth.zip(depth_cells.as_deref()),
                 };
-                match (&self.refiner, depth) {
-                    (Some(refiner), Some(depth)) => {
-                        let (mut labels, probs) = guided_with_probs(
-                            &cells,
-                            &guide,
-                            (sigma_cells, sigma_colour, sigma_depth),
-                        );
-                        let view = FrameView {
-                            width,
-                            height,
-                            rgb: &src.data,
-                            depth,
-                            probs: &probs,
-                        };
-                        refiner.refine(&view, &mut labels)?;
-                        labels
-                    }
-                    _ => joint_bilateral_argmax(
-                        &cells,
-                        &guide,
-                        sigma_cells,
-                        sigma_colour,
-                        sigma_depth,
-                    ),
-                }
+                joint_bilateral_argmax(&cells, &guide, sigma_cells, sigma_colour, sigma_depth)
             }
         })
     }
@@ -279,11 +269,16 @@ impl Segmenter {
             image_cells: &image_cells,
             depth: Some((depth, &depth_cells)),
         };
-        Ok(guided_with_probs(
+        let mut probs = vec![0u8; width * height * classes];
+        let labels = joint_bilateral(
             &cells,
             &guide,
-            (sigma_cells, sigma_colour, sigma_depth),
-        ))
+            sigma_cells,
+            sigma_colour,
+            sigma_depth,
+            Some(&mut probs),
+        );
+        Ok((labels, probs))
     }
 
     /// The cell logits channel-last (one cell's class scores contiguous), with the grid's
@@ -320,17 +315,4 @@ impl Segmenter {
         let logits = self.model.cell_logits(&xs, false)?;
         Ok(logits.squeeze(0)?)
     }
-}
-
-/// The joint bilateral upsampling's labels and its byte probabilities (see
-/// [`Segmenter::upsampled_probs`]); `sigmas` are (cells, colour, depth).
-fn guided_with_probs(
-    cells: &CellScores,
-    guide: &Guide,
-    sigmas: (f32, f32, f32),
-) -> (Vec<u8>, Vec<u8>) {
-    let (width, height) = (guide.image.width, guide.image.height);
-    let mut probs = vec![0u8; width * height * cells.classes];
-    let labels = joint_bilateral(cells, guide, sigmas.0, sigmas.1, sigmas.2, Some(&mut probs));
-    (labels, probs)
 }

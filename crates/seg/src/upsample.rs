@@ -291,22 +291,16 @@ pub(crate) fn joint_bilateral(
         .map(|i| (-((i * RANGE_STEP) as f32) * inv_r).exp())
         .collect();
     let mut out = vec![0u8; width * height];
-    let mut no_probs = Vec::new();
-    let (probs_out, want_probs) = match probs_out {
-        Some(p) => (p, true),
-        None => (no_probs.as_mut_slice(), false),
-    };
-    let prob_rows: Vec<&mut [u8]> = if want_probs {
-        probs_out.chunks_mut(width * k).collect()
-    } else {
-        (0..height).map(|_| <&mut [u8]>::default()).collect()
+    let prob_rows: Vec<Option<&mut [u8]>> = match probs_out {
+        Some(p) => p.chunks_mut(width * k).map(Some).collect(),
+        None => (0..height).map(|_| None).collect(),
     };
     out.par_chunks_exact_mut(width)
         .zip(prob_rows)
         .enumerate()
         .for_each_init(
             || vec![0f32; k],
-            |acc, (y, (out_row, prob_row))| {
+            |acc, (y, (out_row, mut prob_row))| {
                 let (y_first, gy) = ys[y];
                 let row_in = &guide.data[y * width * 3..][..width * 3];
                 let depth_row = guide_in.depth.map(|(d, dc)| (&d[y * width..][..width], dc));
@@ -364,7 +358,7 @@ pub(crate) fn joint_bilateral(
                     } else {
                         best[centre]
                     };
-                    if want_probs {
+                    if let Some(prob_row) = prob_row.as_deref_mut() {
                         let p = &mut prob_row[x * k..][..k];
                         let total: f32 = acc.iter().sum();
                         let (from, scale) = if total > 0.0 {

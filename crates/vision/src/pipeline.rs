@@ -531,24 +531,20 @@ pub fn perceive(
     // labelled obj2, fitted with the class's prior radius), and absorbing the cells would
     // cut a hole, and its shadow, out of that object. They stay unknown candidates; the
     // known obstacle stays too.
-    let inside = |i: usize, o: &Obstacle| o.contains(grid.points[i].as_dvec3(), cfg.known_margin);
-    let absorbs: Vec<bool> = obstacles
-        .iter()
-        .map(|o: &Obstacle| {
-            let claimed: usize = kept
-                .iter()
-                .filter(|&&i| inside(i, o))
-                .map(|&i| grid.counts[i] as usize)
-                .sum();
-            claimed <= o.points
-        })
-        .collect();
-    kept.retain(|&i| {
-        !obstacles
-            .iter()
-            .zip(&absorbs)
-            .any(|(o, &absorbs)| absorbs && inside(i, o))
-    });
+    let mut absorbed = vec![false; kept.len()];
+    for o in &obstacles {
+        let inside: Vec<usize> = (0..kept.len())
+            .filter(|&j| o.contains(grid.points[kept[j]].as_dvec3(), cfg.known_margin))
+            .collect();
+        let claimed: usize = inside.iter().map(|&j| grid.counts[kept[j]] as usize).sum();
+        if claimed <= o.points {
+            for j in inside {
+                absorbed[j] = true;
+            }
+        }
+    }
+    let mut absorbed = absorbed.into_iter();
+    kept.retain(|_| !absorbed.next().unwrap_or(false));
     timings.fitting = secs(t);
 
     let t = Instant::now();

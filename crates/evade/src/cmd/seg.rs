@@ -487,16 +487,6 @@ fn train_refine_cmd(a: &TrainRefineArgs) -> Result<ExitCode> {
     if a.batch == 0 || a.epochs == 0 || a.samples_per_frame == 0 {
         bail!("--batch, --epochs and --samples-per-frame must be at least 1");
     }
-    if a.probs_side != 3 && a.probs_side != 5 {
-        bail!("--probs-side {}: expected 3 or 5", a.probs_side);
-    }
-    if a.step == 0 || a.step > 64 || a.radius > 64 {
-        bail!(
-            "--step {} / --radius {}: expected 1..=64 / 0..=64",
-            a.step,
-            a.radius
-        );
-    }
     let network = match &a.weights {
         Some(p) => Segmenter::load(p).with_context(|| format!("--weights {}", p.display()))?,
         None => Segmenter::embedded_network().context("the shipped weights")?,
@@ -515,6 +505,9 @@ fn train_refine_cmd(a: &TrainRefineArgs) -> Result<ExitCode> {
         radius: a.radius,
         probs_side: a.probs_side,
     };
+    if let Err(e) = config.validate() {
+        bail!("--hidden / --step / --radius / --probs-side: {e}");
+    }
     let all = train::list_frames(&a.data)?;
     let mut frames = train::split_frames(&all, Split::Val, a.split_seed);
     frames.extend(train::split_frames(&all, Split::Test, a.split_seed));
@@ -596,7 +589,7 @@ fn train_refine_cmd(a: &TrainRefineArgs) -> Result<ExitCode> {
             );
         },
     )?;
-    let after = refine::evaluate(&trained.refiner, &val_set)?.report();
+    let after = trained.validation.report();
     let summary = serde_json::json!({
         "config": config,
         "network": fingerprint,
