@@ -65,7 +65,9 @@ fn perceive_calibrate_and_bench() {
             .starts_with(b"\x89PNG")
     );
 
-    // The same with the ground-truth labels as the label image.
+    // The same with the ground-truth labels as the label image; the pipeline's pixel classes
+    // are those labels where it did not decide otherwise.
+    let classes = dir.join("classes.png");
     let o = evade(&[
         "perceive",
         s(&dir),
@@ -75,8 +77,27 @@ fn perceive_calibrate_and_bench() {
         s(&dir.join("labels.png")),
         "--out",
         s(&out),
+        "--classes",
+        s(&classes),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |p: &Path| {
+        let bytes = std::fs::read(p).expect("label PNG");
+        evade_seg::image::decode_labels_png(&bytes).expect("8-bit labels")
+    };
+    let (truth, decided) = (read(&dir.join("labels.png")), read(&classes));
+    assert_eq!((truth.0, truth.1), (decided.0, decided.1));
+    let same = truth
+        .2
+        .iter()
+        .zip(&decided.2)
+        .filter(|(a, b)| a == b)
+        .count();
+    assert!(
+        same * 100 >= truth.2.len() * 99,
+        "{same} of {} pixels keep their true class",
+        truth.2.len()
+    );
 
     let o = evade(&["calibrate", s(&dir), "--joints", &joints]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -168,6 +189,17 @@ fn perceive_eval_scores_a_dataset() {
             + summary["unmeasured_objects"].as_u64().expect("unmeasured");
         assert_eq!(measured, objects, "{v}");
         assert!(summary["known"]["within_1cm"].as_u64() <= summary["known"]["measured"].as_u64());
+        let recall = &summary["pixel_classes"]["recall"];
+        for class in ["background", "table", "wall"] {
+            let r = recall[class].as_f64().expect("pixel recall");
+            assert!((0.0..=1.0).contains(&r), "{class}: {v}");
+        }
+        if recogniser == "truth-labels" {
+            let iou = summary["pixel_classes"]["mean_iou"]
+                .as_f64()
+                .expect("mean IoU");
+            assert!(iou > 0.95, "{v}");
+        }
     }
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).expect("dir");

@@ -152,6 +152,43 @@ fn train_fine_tune_eval_predict() {
         .output()
         .unwrap();
     ok(&out);
+    // Its wall offset, calibrated on the same frames (a test; real tuning frames are
+    // separate): the recall reached is reported, and the file loads with the offset.
+    let calibrated = dir.join("refine_cal.safetensors");
+    let calibrate = |class: &str, recall: &str, out: &std::path::Path| {
+        evade()
+            .args(["seg", "calibrate-refiner", "--class", class])
+            .args(["--min-recall", recall, "--data"])
+            .arg(&data)
+            .arg("--weights")
+            .arg(&rgbd)
+            .arg("--refiner")
+            .arg(&refiner)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let out = calibrate("wall", "0.1", &calibrated);
+    ok(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let recall = v["report"]["chosen"]["recall"].as_f64().unwrap();
+    assert!(recall >= 0.1, "{v}");
+    let offset = v["class_offsets"][6].as_f64().unwrap();
+    let loaded = evade_seg::refine::Refiner::load(&calibrated).unwrap();
+    assert!((f64::from(loaded.class_offsets()[6]) - offset).abs() < 1e-6);
+    // An unknown class, and a recall no offset reaches: clear errors, nothing written.
+    let unwritten = dir.join("unwritten.safetensors");
+    for (class, recall, needle) in [
+        ("bogus", "0.5", "--class bogus"),
+        ("wall", "1.0", "no offset up to"),
+    ] {
+        let out = calibrate(class, recall, &unwritten);
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{err}");
+        assert!(!unwritten.exists());
+    }
     let out = evade()
         .args(["seg", "eval", "--json", "--data"])
         .arg(&data)

@@ -18,7 +18,8 @@
 //!
 //! Main types: [`Segmenter`] (load weights, `predict_rgbd(width, height, rgb, depth) ->
 //! labels`), [`Upsampling`] (from the cell scores to pixels), [`refine::Refiner`] (a small
-//! perceptron that re-labels the pixels near the upsampled boundaries at full resolution),
+//! perceptron that re-labels the pixels near the upsampled boundaries at full resolution, with
+//! per-class score offsets calibrated for a recall by [`refine::OffsetSweep`]),
 //! [`model::DeepLabV3Plus`] (the network, one file read top to bottom),
 //! [`train::Trainer`] / [`train::run`] (the seed's SGD recipe with checkpoints and resume),
 //! [`eval::Confusion`] (recall, IoU and the row-normalised confusion matrix of the seed's

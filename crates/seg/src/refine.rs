@@ -23,6 +23,12 @@
 //! the network was not trained on ([`collect`], [`train`]; `evade seg train-refine`), and it
 //! records a fingerprint of the network it was trained for: a refiner only loads onto that
 //! network ([`crate::Segmenter::with_refiner`]).
+//!
+//! Its scores may carry per-class offsets ([`Refiner::class_offsets`], stored in the weight
+//! file): a positive one trades the class's precision for its recall. [`OffsetSweep`] counts a
+//! class's full-frame recall, precision and IoU at a list of offsets over labelled tuning
+//! frames, and [`calibrate_offset`] picks the smallest that reaches a recall
+//! (`evade seg calibrate-refiner`; the shipped refiner's base offset was chosen so).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -80,6 +86,10 @@ impl RefinerConfig {
     pub const NETWORK_KEY: &str = "evade_refine_network";
     /// Metadata key of the training report.
     pub const REPORT_KEY: &str = "evade_refine_report";
+    /// Metadata key of the per-class score offsets ([`Refiner::class_offsets`]; absent = 0).
+    pub const OFFSETS_KEY: &str = "evade_refine_class_offsets";
+    /// Metadata key of the report of the calibration that chose the offsets.
+    pub const CALIBRATION_KEY: &str = "evade_refine_calibration";
 
     /// The shipped refiner's shape.
     pub fn shipped(classes: usize) -> Self {
@@ -138,6 +148,9 @@ pub fn fingerprint(bytes: &[u8]) -> String {
 pub struct Refiner {
     config: RefinerConfig,
     network: String,
+    /// Added to each class's score before the best class is taken (see
+    /// [`Refiner::class_offsets`]).
+    offsets: Vec<f32>,
     l1: Linear,
     l2: Linear,
     l3: Linear,
@@ -182,6 +195,7 @@ impl Refiner {
         Ok(Self {
             config,
             network,
+            offsets: vec![0.0; config.classes],
             l1,
             l2,
             l3,
@@ -209,9 +223,17 @@ impl Refiner {
             .get(RefinerConfig::NETWORK_KEY)
             .ok_or_else(|| bad(format!("no `{}` metadata", RefinerConfig::NETWORK_KEY)))?
             .clone();
+        let offsets = match metadata.get(RefinerConfig::OFFSETS_KEY) {
+            None => vec![0.0; config.classes],
+            Some(text) => serde_json::from_str::<Vec<f32>>(text)
+                .map_err(|e| bad(format!("`{}` metadata: {e}", RefinerConfig::OFFSETS_KEY)))?,
+        };
         let file = crate::weights::parse_tensors(bytes, what)?;
         let vb = VarBuilder::from_tensors(file, DType::F32, &Device::Cpu);
-        Self::build(config, network, &vb).map_err(|e| bad(e.to_string()))
+        Self::build(config, network, &vb)
+            .map_err(|e| bad(e.to_string()))?
+            .with_class_offsets(offsets)
+            .map_err(|e| bad(e.to_string()))
     }
 
     /// Reads a refiner weight file.
@@ -229,13 +251,35 @@ impl Refiner {
         &self.network
     }
 
-    /// Class scores of `n × features` rows.
+    /// The per-class offsets added to the scores before the best class is taken: 0 for a
+    /// refiner as trained; a positive offset trades a class's precision for its recall
+    /// ([`calibrate_offset`]).
+    pub fn class_offsets(&self) -> &[f32] {
+        &self.offsets
+    }
+
+    /// The same refiner with other class offsets (one finite value per class, within ±20).
+    pub fn with_class_offsets(mut self, offsets: Vec<f32>) -> Result<Self, SegError> {
+        if offsets.len() != self.config.classes
+            || offsets.iter().any(|v| !v.is_finite() || v.abs() > 20.0)
+        {
+            return Err(SegError::BadInput(format!(
+                "class offsets {offsets:?}: need {} finite values within ±20",
+                self.config.classes
+            )));
+        }
+        self.offsets = offsets;
+        Ok(self)
+    }
+
+    /// Class scores of `n × features` rows (offsets included).
     pub fn logits(&self, features: &Tensor) -> Result<Tensor, SegError> {
         let k = self.config.classes;
         let prior = (features.narrow(1, self.config.centre_probs(), k)? + PROB_FLOOR)?.log()?;
         let h = self.l1.forward(features)?.relu()?;
         let h = self.l2.forward(&h)?.relu()?;
-        Ok((self.l3.forward(&h)? + prior)?)
+        let offsets = Tensor::new(self.offsets.as_slice(), features.device())?.unsqueeze(0)?;
+        Ok((self.l3.forward(&h)? + prior)?.broadcast_add(&offsets)?)
     }
 
     /// Re-labels the pixels of `labels` (the upsampling's, `frame`'s size) near their
@@ -243,6 +287,46 @@ impl Refiner {
     /// looked at: where the band around the boundaries is wider, it is narrowed, and where
     /// the boundary pixels alone are more, nothing is refined.
     pub fn refine(&self, frame: &FrameView, labels: &mut [u8]) -> Result<usize, SegError> {
+        let k = self.config.classes;
+        let candidates = self.band(frame, labels)?;
+        let mut best = vec![0u8; candidates.len()];
+        self.score_band(frame, labels, &candidates, &mut best, 1, |best, scores| {
+            let mut top = (0usize, f32::NEG_INFINITY);
+            for (c, &v) in scores[..k].iter().enumerate() {
+                if v > top.1 {
+                    top = (c, v);
+                }
+            }
+            best[0] = top.0 as u8;
+        })?;
+        for (&i, &c) in candidates.iter().zip(&best) {
+            labels[i as usize] = c;
+        }
+        Ok(candidates.len())
+    }
+
+    /// The pixels [`Refiner::refine`] would re-label (ascending) and their class scores,
+    /// offsets included (`classes` per pixel).
+    pub fn scores(
+        &self,
+        frame: &FrameView,
+        labels: &[u8],
+    ) -> Result<(Vec<u32>, Vec<f32>), SegError> {
+        let k = self.config.classes;
+        let candidates = self.band(frame, labels)?;
+        let mut scores = vec![0f32; candidates.len() * k];
+        self.score_band(frame, labels, &candidates, &mut scores, k, |dst, src| {
+            dst.copy_from_slice(&src[..k]);
+        })?;
+        Ok((candidates, scores))
+    }
+
+    /// The candidate pixels of a frame, its buffers' sizes checked. A frame with boundaries
+    /// everywhere (texture, noise) would make every pixel a candidate: the band is narrowed
+    /// until it is at most `MAX_SHARE` of the frame, so the refinement's cost stays bounded
+    /// (pixels nearest a boundary are kept); if even the boundary pixels alone are more,
+    /// there are none.
+    fn band(&self, frame: &FrameView, labels: &[u8]) -> Result<Vec<u32>, SegError> {
         let (w, h, k) = (frame.width, frame.height, self.config.classes);
         if labels.len() != w * h
             || frame.rgb.len() != 3 * w * h
@@ -262,10 +346,6 @@ impl Refiner {
                 frame.probs.len()
             )));
         }
-        // A frame with boundaries everywhere (texture, noise) would make every pixel a
-        // candidate: narrow the band until it is at most MAX_SHARE of the frame, so the
-        // refinement's cost stays bounded (pixels nearest a boundary are kept); if even the
-        // boundary pixels alone are more, refine nothing.
         let too_many = |n: usize| n as f64 > MAX_SHARE * (w * h) as f64;
         let mut radius = self.config.radius;
         let mut candidates = candidates(labels, w, h, radius);
@@ -276,31 +356,45 @@ impl Refiner {
                     candidates.len(),
                     w * h
                 );
-                return Ok(0);
+                return Ok(Vec::new());
             }
             radius /= 2;
             candidates = self::candidates(labels, w, h, radius);
         }
+        Ok(candidates)
+    }
+
+    /// Scores `candidates` in parallel on the inference kernel, handing each pixel's scores
+    /// (offsets included; the first `classes` of the slice) with its `per_pixel` slots of
+    /// `out` to `emit`.
+    fn score_band<T: Send>(
+        &self,
+        frame: &FrameView,
+        labels: &[u8],
+        candidates: &[u32],
+        out: &mut [T],
+        per_pixel: usize,
+        emit: impl Fn(&mut [T], &[f32]) + Sync,
+    ) -> Result<(), SegError> {
+        const GROUP: usize = 256;
         let kernel = Kernel::of(self)?;
-        let upsampled = &*labels;
-        let nf = self.config.features();
-        let mut best = vec![0u8; candidates.len()];
-        best.par_chunks_mut(256)
-            .zip(candidates.par_chunks(256))
-            .for_each(|(best, chunk)| {
+        let (nf, width) = (self.config.features(), kernel.layers[2].outputs);
+        out.par_chunks_mut(GROUP * per_pixel)
+            .zip(candidates.par_chunks(GROUP))
+            .for_each(|(out, chunk)| {
                 let mut rows = vec![0f32; ROWS * nf];
                 let mut scratch = kernel.scratch();
-                for (best, group) in best.chunks_mut(ROWS).zip(chunk.chunks(ROWS)) {
+                for (out, group) in out.chunks_mut(ROWS * per_pixel).zip(chunk.chunks(ROWS)) {
                     for (row, &i) in rows.chunks_exact_mut(nf).zip(group) {
-                        features(&self.config, frame, upsampled, i as usize, row);
+                        features(&self.config, frame, labels, i as usize, row);
                     }
-                    kernel.best(&rows, best, &mut scratch);
+                    let logits = kernel.logits(&rows, &mut scratch);
+                    for (dst, src) in out.chunks_mut(per_pixel).zip(logits.chunks_exact(width)) {
+                        emit(dst, src);
+                    }
                 }
             });
-        for (&i, &c) in candidates.iter().zip(&best) {
-            labels[i as usize] = c;
-        }
-        Ok(candidates.len())
+        Ok(())
     }
 }
 
@@ -313,6 +407,8 @@ struct Kernel {
     /// `ln(v / 255 + PROB_FLOOR)` for the 256 probability steps: the prior added to the last
     /// layer's output.
     prior: [f32; 256],
+    /// [`Refiner::class_offsets`].
+    offsets: Vec<f32>,
     centre: usize,
     classes: usize,
     /// Whether [`layer_avx2_fma`] may run.
@@ -426,6 +522,7 @@ impl Kernel {
         Ok(Self {
             layers: [l1, l2, l3],
             prior: std::array::from_fn(|v| (v as f32 / 255.0 + PROB_FLOOR as f32).ln()),
+            offsets: refiner.offsets.clone(),
             centre: refiner.config.centre_probs(),
             classes: refiner.config.classes,
             #[cfg(target_arch = "x86_64")]
@@ -451,9 +548,13 @@ impl Kernel {
         self.layer(h2, l3, out);
         let (nf, k) = (l1.inputs, self.classes);
         for (o, row) in out.chunks_exact_mut(l3.outputs).zip(rows.chunks_exact(nf)) {
-            for (o, &p) in o.iter_mut().zip(&row[self.centre..][..k]) {
+            for ((o, &p), &off) in o
+                .iter_mut()
+                .zip(&row[self.centre..][..k])
+                .zip(&self.offsets)
+            {
                 // `p` is a 1/255 step (or exactly 1): back to its step.
-                *o += self.prior[((p * 255.0).round() as usize).min(255)];
+                *o += self.prior[((p * 255.0).round() as usize).min(255)] + off;
             }
         }
         out
@@ -468,22 +569,6 @@ impl Kernel {
             return;
         }
         layer_portable(x, layer, out);
-    }
-
-    /// The best class of each of up to [`ROWS`] feature rows (`rows` holds [`ROWS`]; those
-    /// past `best.len()` are ignored).
-    fn best(&self, rows: &[f32], best: &mut [u8], scratch: &mut [Vec<f32>; 3]) {
-        let (k, width) = (self.classes, self.layers[2].outputs);
-        let logits = self.logits(rows, scratch);
-        for (b, row) in best.iter_mut().zip(logits.chunks_exact(width)) {
-            let mut top = (0usize, f32::NEG_INFINITY);
-            for (c, &v) in row[..k].iter().enumerate() {
-                if v > top.1 {
-                    top = (c, v);
-                }
-            }
-            *b = top.0 as u8;
-        }
     }
 }
 
@@ -857,6 +942,159 @@ pub fn baseline(config: &RefinerConfig, set: &SampleSet) -> Result<Confusion, Se
     Ok(confusion)
 }
 
+/// One class's counts over frames at a list of candidate offsets of that class's score: what
+/// [`calibrate_offset`] chooses from. A larger offset makes the refiner give the class to
+/// more of its candidate pixels: recall up, precision down; pixels outside the candidate band
+/// keep the upsampling's label whatever the offset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OffsetSweep {
+    /// The class.
+    pub class: usize,
+    /// The offsets tried, ascending.
+    pub offsets: Vec<f32>,
+    /// Per offset: pixels of the class labelled it.
+    pub true_positive: Vec<u64>,
+    /// Per offset: pixels of the class labelled otherwise.
+    pub false_negative: Vec<u64>,
+    /// Per offset: pixels of other classes labelled it.
+    pub false_positive: Vec<u64>,
+}
+
+impl OffsetSweep {
+    /// An empty sweep of `class` over `offsets` (sorted here).
+    pub fn new(class: usize, mut offsets: Vec<f32>) -> Self {
+        offsets.sort_by(f32::total_cmp);
+        let n = offsets.len();
+        Self {
+            class,
+            offsets,
+            true_positive: vec![0; n],
+            false_negative: vec![0; n],
+            false_positive: vec![0; n],
+        }
+    }
+
+    /// Adds one frame: its true labels, the upsampled labels (before refinement), and the
+    /// refiner's candidate pixels with their scores (`classes` each, as [`Refiner::scores`]
+    /// gives them with this class's offset at 0).
+    pub fn add(
+        &mut self,
+        truth: &[u8],
+        upsampled: &[u8],
+        candidates: &[u32],
+        scores: &[f32],
+    ) -> Result<(), SegError> {
+        let k = scores.len().checked_div(candidates.len()).unwrap_or(0);
+        if truth.len() != upsampled.len()
+            || scores.len() != k * candidates.len()
+            || (k > 0 && self.class >= k)
+            || candidates.iter().any(|&i| i as usize >= truth.len())
+        {
+            return Err(SegError::BadInput(format!(
+                "offset sweep: {} true labels, {} upsampled labels, {} candidates with {} \
+                 scores, class {}",
+                truth.len(),
+                upsampled.len(),
+                candidates.len(),
+                scores.len(),
+                self.class
+            )));
+        }
+        let c = self.class as u8;
+        let mut is_candidate = vec![false; truth.len()];
+        for &i in candidates {
+            is_candidate[i as usize] = true;
+        }
+        // Outside the band: the upsampling's label at every offset.
+        let (mut tp, mut fneg, mut fp) = (0u64, 0u64, 0u64);
+        for ((&t, &u), &cand) in truth.iter().zip(upsampled).zip(&is_candidate) {
+            if cand {
+                continue;
+            }
+            match (t == c, u == c) {
+                (true, true) => tp += 1,
+                (true, false) => fneg += 1,
+                (false, true) => fp += 1,
+                _ => {}
+            }
+        }
+        for j in 0..self.offsets.len() {
+            self.true_positive[j] += tp;
+            self.false_negative[j] += fneg;
+            self.false_positive[j] += fp;
+        }
+        // In the band: the class wins where its score plus the offset beats every other
+        // class's score, i.e. where the offset exceeds the pixel's margin.
+        for (&i, s) in candidates.iter().zip(scores.chunks_exact(k.max(1))) {
+            let other = s
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != self.class)
+                .map(|(_, &v)| v)
+                .fold(f32::NEG_INFINITY, f32::max);
+            let margin = other - s[self.class];
+            let truly = truth[i as usize] == c;
+            for (j, &offset) in self.offsets.iter().enumerate() {
+                match (truly, offset > margin) {
+                    (true, true) => self.true_positive[j] += 1,
+                    (true, false) => self.false_negative[j] += 1,
+                    (false, true) => self.false_positive[j] += 1,
+                    _ => {}
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Recall, precision and IoU of the class at offset number `j` (`None` where undefined).
+    pub fn metrics(&self, j: usize) -> (Option<f64>, Option<f64>, Option<f64>) {
+        let (tp, fneg, fp) = (
+            self.true_positive[j] as f64,
+            self.false_negative[j] as f64,
+            self.false_positive[j] as f64,
+        );
+        let ratio = |a: f64, b: f64| (b > 0.0).then(|| a / b);
+        (
+            ratio(tp, tp + fneg),
+            ratio(tp, tp + fp),
+            ratio(tp, tp + fneg + fp),
+        )
+    }
+}
+
+/// The smallest offset of `sweep` at which the class's recall reaches `min_recall`, with its
+/// index; `None` if none does.
+pub fn calibrate_offset(sweep: &OffsetSweep, min_recall: f64) -> Option<(usize, f32)> {
+    (0..sweep.offsets.len())
+        .find(|&j| sweep.metrics(j).0.is_some_and(|r| r >= min_recall))
+        .map(|j| (j, sweep.offsets[j]))
+}
+
+/// Writes a copy of the refiner file `bytes` (`what` names it in errors) with `offsets` as
+/// its class offsets (weights and other metadata unchanged), through a temporary file.
+pub fn save_with_offsets(
+    bytes: &[u8],
+    what: &str,
+    offsets: &[f32],
+    report: &str,
+    path: &Path,
+) -> Result<(), SegError> {
+    // Checks the file and the offsets together.
+    Refiner::from_bytes(bytes, what)?.with_class_offsets(offsets.to_vec())?;
+    let mut metadata = crate::weights::metadata(bytes, what)?;
+    metadata.insert(
+        RefinerConfig::OFFSETS_KEY.to_string(),
+        serde_json::to_string(offsets).map_err(|e| SegError::Internal(e.to_string()))?,
+    );
+    metadata.insert(
+        RefinerConfig::CALIBRATION_KEY.to_string(),
+        report.to_string(),
+    );
+    let tensors = crate::weights::parse_tensors(bytes, what)?;
+    let out = crate::weights::serialize_tensors(&tensors, &metadata, DType::F16)?;
+    crate::image::write_atomically(path, &out)
+}
+
 /// Writes a trained refiner (`f16`) with its config, network fingerprint and `report`.
 pub fn save(trained: &Trained, path: &Path, report: &str) -> Result<(), SegError> {
     let mut tensors = HashMap::new();
@@ -943,6 +1181,17 @@ mod tests {
         );
     }
 
+    /// A 3-class refiner small enough for hand-made frames: step 2, radius 3.
+    fn small_config() -> RefinerConfig {
+        RefinerConfig {
+            classes: 3,
+            hidden: [8, 4],
+            step: 2,
+            radius: 3,
+            probs_side: 3,
+        }
+    }
+
     fn untrained(config: RefinerConfig) -> (Refiner, VarMap) {
         let vars = VarMap::new();
         let vb = VarBuilder::from_varmap(&vars, DType::F32, &Device::Cpu);
@@ -1006,13 +1255,7 @@ mod tests {
 
     #[test]
     fn an_untrained_refiner_keeps_the_upsampled_labels() {
-        let config = RefinerConfig {
-            classes: 3,
-            hidden: [8, 4],
-            step: 2,
-            radius: 3,
-            probs_side: 3,
-        };
+        let config = small_config();
         let (refiner, _) = untrained(config);
         let h = 10;
         let frame = split_frame(48, h, 2);
@@ -1127,7 +1370,10 @@ mod tests {
         let config = RefinerConfig::shipped(8);
         let vars = VarMap::new();
         let vb = VarBuilder::from_varmap(&vars, DType::F32, &Device::Cpu);
-        let refiner = Refiner::build(config, "t".into(), &vb).unwrap();
+        let refiner = Refiner::build(config, "t".into(), &vb)
+            .unwrap()
+            .with_class_offsets(vec![0.0, 0.0, 0.0, 1.5, -0.5, 0.0, 0.0, 0.25])
+            .unwrap();
         // Give the zero-initialised last layer weights, so every layer matters.
         for (name, var) in vars.data().lock().unwrap().iter() {
             if name.starts_with("l3") {
@@ -1163,6 +1409,96 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The sweep's counts equal those of refining with each offset and comparing labels.
+    #[test]
+    fn an_offset_sweep_counts_what_refining_with_each_offset_gives() {
+        let config = small_config();
+        let (refiner, vars) = untrained(config);
+        let mut rng = StdRng::seed_from_u64(4);
+        for var in vars.data().lock().unwrap().values() {
+            let t = Tensor::randn(0f32, 0.3, var.shape(), &Device::Cpu).unwrap();
+            var.set(&t).unwrap();
+        }
+        let frame = split_frame(40, 8, 2);
+        let truth: Vec<u8> = (0..40 * 8)
+            .map(|i| match i % 40 {
+                x if x < 18 => 1,
+                x if x < 21 => rng.random_range(0..3),
+                _ => 2,
+            })
+            .collect();
+        let class = 1;
+        let offsets = vec![0.0, 0.5, 1.0, 3.0];
+        let mut sweep = OffsetSweep::new(class, offsets.clone());
+        let (cand, scores) = refiner.scores(&frame.view(), &frame.labels).unwrap();
+        assert!(!cand.is_empty());
+        sweep.add(&truth, &frame.labels, &cand, &scores).unwrap();
+        for (j, &t) in offsets.iter().enumerate() {
+            let mut o = vec![0.0; 3];
+            o[class] = t;
+            let shifted = refiner.clone().with_class_offsets(o).unwrap();
+            let mut labels = frame.labels.clone();
+            shifted.refine(&frame.view(), &mut labels).unwrap();
+            let c = class as u8;
+            let count = |f: &dyn Fn(u8, u8) -> bool| {
+                truth
+                    .iter()
+                    .zip(&labels)
+                    .filter(|&(&t, &p)| f(t, p))
+                    .count() as u64
+            };
+            assert_eq!(sweep.true_positive[j], count(&|t, p| t == c && p == c));
+            assert_eq!(sweep.false_negative[j], count(&|t, p| t == c && p != c));
+            assert_eq!(sweep.false_positive[j], count(&|t, p| t != c && p == c));
+        }
+        // Recall never falls as the offset grows; the smallest offset reaching a recall is
+        // the first one listed that does.
+        let recalls: Vec<f64> = (0..offsets.len())
+            .map(|j| sweep.metrics(j).0.unwrap())
+            .collect();
+        assert!(recalls.windows(2).all(|w| w[0] <= w[1]), "{recalls:?}");
+        let (j, t) = calibrate_offset(&sweep, recalls[2]).unwrap();
+        assert!(j <= 2 && recalls[j] >= recalls[2] && t == offsets[j]);
+        assert!(calibrate_offset(&sweep, 1.0 + 1e-9).is_none());
+        assert!(
+            sweep
+                .add(&truth[1..], &frame.labels, &cand, &scores)
+                .is_err()
+        );
+    }
+
+    /// Offsets written into a refiner file load back; wrong ones are refused.
+    #[test]
+    fn class_offsets_survive_a_save_and_bad_ones_are_refused() {
+        let (refiner, vars) = untrained(RefinerConfig::shipped(8));
+        let trained = Trained {
+            refiner,
+            vars,
+            epochs: vec![],
+            validation: Confusion::new(8),
+        };
+        let dir = std::env::temp_dir().join(format!("evade-refine-off-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (plain, shifted) = (dir.join("r.safetensors"), dir.join("r2.safetensors"));
+        save(&trained, &plain, "{}").unwrap();
+        let bytes = std::fs::read(&plain).unwrap();
+        assert_eq!(
+            Refiner::from_bytes(&bytes, "plain")
+                .unwrap()
+                .class_offsets(),
+            &[0.0; 8]
+        );
+        let offsets = [0.0, 0.0, 0.0, 1.6, 0.0, 0.0, 0.0, 0.0];
+        save_with_offsets(&bytes, "plain", &offsets, "{}", &shifted).unwrap();
+        let loaded = Refiner::load(&shifted).unwrap();
+        assert_eq!(loaded.class_offsets(), &offsets);
+        assert_eq!(loaded.network(), "test");
+        assert!(save_with_offsets(&bytes, "plain", &[1.0; 3], "{}", &shifted).is_err());
+        assert!(save_with_offsets(&bytes, "plain", &[f32::NAN; 8], "{}", &shifted).is_err());
+        assert_eq!(Refiner::load(&shifted).unwrap().class_offsets(), &offsets);
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

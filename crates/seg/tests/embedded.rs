@@ -80,6 +80,10 @@ fn the_shipped_refiner_fits_the_shipped_network_only() {
         seg.network_fingerprint(),
         "trained for the shipped network"
     );
+    // Calibrated for the base's recall (`evade seg calibrate-refiner`), no other class moved.
+    let offsets = refiner.class_offsets();
+    assert!(offsets[3] > 0.0, "{offsets:?}");
+    assert!(offsets.iter().enumerate().all(|(c, &o)| c == 3 || o == 0.0));
     // The same network stored as another file (another fingerprint) refuses it.
     let file = evade_seg::weights::parse(evade_seg::segmenter::EMBEDDED_WEIGHTS, "shipped")
         .expect("shipped weights parse");

@@ -79,6 +79,18 @@ impl Pinhole {
     }
 }
 
+/// The 4-neighbours of pixel `i` of a row-major `width × height` grid (`None` off its edge).
+#[inline]
+pub(crate) fn grid_neighbours(i: usize, width: usize, height: usize) -> [Option<usize>; 4] {
+    let (u, v) = (i % width, i / width);
+    [
+        (u > 0).then(|| i - 1),
+        (u + 1 < width).then(|| i + 1),
+        (v > 0).then(|| i - width),
+        (v + 1 < height).then(|| i + width),
+    ]
+}
+
 /// An organised point cloud: `points[v * width + u]` is the 3-D point of pixel `(u, v)`, NaN
 /// where the depth was missing. The frame the points are in is the caller's to name
 /// (`cloud_in_camera`, `cloud_in_base`).

@@ -10,9 +10,12 @@
 //! A known object's pixels are clustered into instances, and each instance is fitted. An
 //! instance one fit does not explain (two touching objects of one class) is halved and the
 //! halves fitted; fits of two classes that interpenetrate (one object whose pixels the
-//! segmenter split between two classes) are one object, of the class its size says; and the
-//! known-object pixels that no fit explains join the unknown candidates, so nothing the
-//! camera saw is dropped.
+//! segmenter split between two classes) are one object, of the class its size says; a fit
+//! whose size rules out the class it was labelled with and matches another known object is
+//! re-classified (colour cannot tell a dim orange cylinder from a mahogany one, size can);
+//! the known-object pixels inside a fit, and its edge pixels without depth, take the class
+//! decided for the object ([`Perception::pixel_classes`]); and the known-object pixels that
+//! no fit explains join the unknown candidates, so nothing the camera saw is dropped.
 
 use std::time::Instant;
 
@@ -23,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use evade_kinematics::Pose;
 
 use crate::VisionError;
-use crate::cloud::{OrganisedCloud, Pinhole, Workspace};
+use crate::cloud::{OrganisedCloud, Pinhole, Workspace, grid_neighbours};
 use crate::cluster::cluster_cells;
 use crate::colour::ColourTarget;
 use crate::fit::{box_with_yaw, fit_upright_cylinder};
@@ -322,8 +325,9 @@ pub struct StageTimings {
 pub struct Perception {
     /// The obstacles (known objects first, then unknown ones, largest first).
     pub obstacles: ObstacleSet,
-    /// The per-pixel classes the pipeline used; pixels of unknown obstacles are marked
-    /// [`Class::Unknown`].
+    /// The per-pixel classes the pipeline decided: the input labels (or the label-free
+    /// recogniser's), with each fitted known object's pixels given the class decided for the
+    /// whole object, and pixels of unknown obstacles marked [`Class::Unknown`].
     pub pixel_classes: Vec<u8>,
     /// The organised cloud in the base frame.
     pub cloud_in_base: OrganisedCloud,
@@ -491,6 +495,7 @@ pub fn perceive(
             })
             .collect();
         ctx.merge_interpenetrating(&mut fits);
+        ctx.reclassify_by_size(&mut fits);
         fits
     };
     // A fitted instance's pixels take its class (label-free: the class by size; with labels:
@@ -499,18 +504,38 @@ pub fn perceive(
         for &i in &f.instance.pixels {
             classes[i as usize] = f.object.class_id;
         }
+        spread_to_unmeasured(
+            &mut classes,
+            &cloud,
+            &f.instance.pixels,
+            f.object.class_id,
+            &known_ids,
+        );
     }
+    let fit_classes: Vec<u8> = fits.iter().map(|f| f.object.class_id).collect();
     obstacles.extend(fits.into_iter().map(|f| f.obstacle));
-    // Known-object pixels that no fit explains (an instance that fitted nothing, specks, a
-    // part the fitted shape leaves out) are ordinary candidates: nothing seen is dropped.
-    let extra: Vec<u32> = known_pixels
+    // Known-object pixels outside the fitted instances (specks of another known class on an
+    // object, edge pixels the instance dropped) that lie inside a fitted object are part of
+    // it, and take its class. The others (an instance that fitted nothing, a part the fitted
+    // shape leaves out) are ordinary candidates: nothing seen is dropped.
+    let owner: Vec<(u32, Option<u8>)> = known_pixels
         .par_iter()
         .flat_map_iter(|pix| pix.iter().copied())
-        .filter(|&i| {
+        .map(|i| {
             let p = cloud.points[i as usize].as_dvec3();
-            !obstacles.iter().any(|o| o.contains(p, cfg.known_margin))
+            let within = obstacles
+                .iter()
+                .position(|o| o.contains(p, cfg.known_margin));
+            (i, within.map(|k| fit_classes[k]))
         })
         .collect();
+    let mut extra: Vec<u32> = Vec::new();
+    for (i, class) in owner {
+        match class {
+            Some(c) => classes[i as usize] = c,
+            None => extra.push(i),
+        }
+    }
     if known_ids == [BAND] {
         // Branch-free, so it vectorises.
         let background = Class::Background.id();
@@ -735,6 +760,42 @@ fn band_classes(band: &Recogniser, rgb: &[u8]) -> Vec<u8> {
 const BAND: u8 = 255;
 
 /// Appends the cells of `b` to `a` (cells present in both are averaged by count).
+/// How far (pixels) a fitted object's class reaches into the pixels next to it that have
+/// no point (the flying-pixel filter drops a silhouette's edge pixels).
+const UNMEASURED_REACH: usize = 3;
+
+/// Gives `class` to the pixels within [`UNMEASURED_REACH`] 4-neighbour steps of `pixels`
+/// (a fitted object's) that have no point and carry a known class (`known_ids`): the same
+/// object's edge, whose class the object's fit decided, not the pixel's own label.
+fn spread_to_unmeasured(
+    classes: &mut [u8],
+    cloud: &OrganisedCloud,
+    pixels: &[u32],
+    class: u8,
+    known_ids: &[u8],
+) {
+    let (w, h) = (cloud.width, cloud.height);
+    let mut front: Vec<usize> = pixels.iter().map(|&i| i as usize).collect();
+    for _ in 0..UNMEASURED_REACH {
+        let mut next = Vec::new();
+        for &i in &front {
+            for j in grid_neighbours(i, w, h).into_iter().flatten() {
+                if classes[j] != class
+                    && known_ids.contains(&classes[j])
+                    && cloud.points[j].x.is_nan()
+                {
+                    classes[j] = class;
+                    next.push(j);
+                }
+            }
+        }
+        if next.is_empty() {
+            break;
+        }
+        front = next;
+    }
+}
+
 fn merge_grids(
     mut a: crate::voxel::VoxelCloud,
     b: crate::voxel::VoxelCloud,
@@ -1016,6 +1077,41 @@ impl<'a> FitContext<'a> {
         }
     }
 
+    /// Re-fits, as the known object its size says, every fit whose measured size rules out
+    /// its own class and matches another (a whole mahogany cylinder labelled orange under dim
+    /// light: colour cannot tell them apart there, their sizes — half the radius, 40 % of the
+    /// height — can). Occlusion only makes an object look smaller across the view, and its
+    /// height is measured down to the support it stands on, so a partly hidden large object
+    /// still does not match the small one.
+    fn reclassify_by_size(&self, fits: &mut [KnownFit<'a>]) {
+        let known: Vec<&'a KnownObject> = self.cfg.known.iter().collect();
+        for f in fits.iter_mut() {
+            let Some((width, height)) = self.measured_size(&f.instance) else {
+                continue;
+            };
+            if size_mismatch(f.object, width, height) < SIZE_MATCH {
+                continue;
+            }
+            let Some(object) = self.class_by_size(&f.instance, &known) else {
+                continue;
+            };
+            if std::ptr::eq(object, f.object) {
+                continue;
+            }
+            if let Some(obstacle) = self.fit(&f.instance, object, object.radius) {
+                tracing::debug!(
+                    labelled = f.object.label.name(),
+                    chosen = object.label.name(),
+                    width,
+                    height,
+                    "known object re-classified by its size"
+                );
+                f.object = object;
+                f.obstacle = obstacle;
+            }
+        }
+    }
+
     /// The visible width (across the view) and height of an instance.
     fn measured_size(&self, inst: &Instance) -> Option<(f64, f64)> {
         let (support, low) = self.bottom(inst);
@@ -1046,12 +1142,8 @@ impl<'a> FitContext<'a> {
             .iter()
             .copied()
             .filter(|k| inst.points.len() >= k.min_points)
-            .map(|k| {
-                let dw = k.radius.map_or(0.0, |r| (width - 2.0 * r) / (2.0 * r));
-                let dh = k.height.map_or(0.0, |h| (height - h) / h);
-                (k, dw * dw + dh * dh)
-            })
-            .filter(|(_, score)| *score < 0.5)
+            .map(|k| (k, size_mismatch(k, width, height)))
+            .filter(|(_, score)| *score < SIZE_MATCH)
             .min_by(|a, b| a.1.total_cmp(&b.1))?
             .0;
         tracing::debug!(
@@ -1070,6 +1162,18 @@ impl<'a> FitContext<'a> {
         let obj = self.class_by_size(inst, &known)?;
         self.fit(inst, obj, obj.radius).map(|o| (obj, o))
     }
+}
+
+/// Below this [`size_mismatch`], a measured size matches a known object.
+const SIZE_MATCH: f64 = 0.5;
+
+/// How far a measured visible width and height are from a known object's diameter and
+/// height: the sum of the squared relative errors (a dimension the object does not know
+/// counts as matching).
+fn size_mismatch(k: &KnownObject, width: f64, height: f64) -> f64 {
+    let dw = k.radius.map_or(0.0, |r| (width - 2.0 * r) / (2.0 * r));
+    let dh = k.height.map_or(0.0, |h| (height - h) / h);
+    dw * dw + dh * dh
 }
 
 /// How many of `points` lie farther than [`EXPLAIN_MARGIN`] outside `fitted`.

@@ -10,6 +10,7 @@
 
 use glam::{IVec3, Vec3};
 
+use crate::cloud::grid_neighbours;
 use crate::voxel::{CellMap, cell_of, pack, unpack};
 
 /// What occupies a point of space, as far as shadow casting cares.
@@ -228,13 +229,7 @@ pub fn occluded_edges(
             }
             let reach_px = (params.focal * params.reach / r.max(0.1)) as isize;
             let (eu, ev) = ((edge % ww) as isize, (edge / ww) as isize);
-            let neighbours = [
-                (lu > 0).then(|| k - 1),
-                (lu + 1 < ww).then(|| k + 1),
-                (lv > 0).then(|| k - ww),
-                (lv + 1 < wh).then(|| k + ww),
-            ];
-            for n in neighbours.into_iter().flatten() {
+            for n in grid_neighbours(k, ww, wh).into_iter().flatten() {
                 if seen[n] == c32 || object_of[n] == c32 {
                     continue;
                 }

@@ -341,6 +341,16 @@ fn unknown_box(name: &str, size: DVec3, x: f64, y: f64, color: [u8; 3]) -> evade
 /// size says which.
 #[test]
 fn one_cylinder_labelled_with_two_classes_is_one_obstacle() {
+    let (scene, q, frame, _) = validation_2_relabelling_obj2(|u, (lo, hi)| u < (lo + hi) / 2);
+    let p = run(&scene, &q, &frame, true);
+    check(&scene, &p, "split labels");
+}
+
+/// Validation 2 (seed 15) with the mahogany cylinder's pixels in columns `u` where
+/// `relabel(u, (first column, last column))` labelled as the orange one; also its true pixels.
+fn validation_2_relabelling_obj2(
+    relabel: impl Fn(usize, (usize, usize)) -> bool,
+) -> (Scene, Joints, Frame, Vec<usize>) {
     let scene = validation_2();
     let q = scene.start.expect("start");
     let mut frame = render(&scene, &q, 15);
@@ -352,14 +362,28 @@ fn one_cylinder_labelled_with_two_classes_is_one_obstacle() {
         "obj2 barely visible: {} pixels",
         obj2.len()
     );
-    let mid = (lo + hi) / 2;
     for &i in &obj2 {
-        if i % w < mid {
+        if relabel(i % w, (lo, hi)) {
             labels.data[i] = 1;
         }
     }
+    (scene, q, frame, obj2)
+}
+
+/// Validation 2 with every pixel of the mahogany cylinder labelled as the orange one (a
+/// segmenter fooled by dim light): its size rules obj1 out, so it is reported, and its pixels
+/// classed, as obj2.
+#[test]
+fn a_known_object_labelled_as_the_other_is_classed_by_its_size() {
+    let (scene, q, frame, obj2) = validation_2_relabelling_obj2(|_, _| true);
     let p = run(&scene, &q, &frame, true);
-    check(&scene, &p, "split labels");
+    check(&scene, &p, "obj2 labelled obj1");
+    let classed = obj2.iter().filter(|&&i| p.pixel_classes[i] == 2).count();
+    assert!(
+        classed * 100 >= obj2.len() * 99,
+        "{classed} of the {} obj2 pixels classed obj2",
+        obj2.len()
+    );
 }
 
 /// Validation 2 with an unknown box standing mostly behind the orange cylinder: its visible

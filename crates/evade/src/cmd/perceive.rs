@@ -51,6 +51,12 @@ pub struct PerceiveArgs {
     /// Also write the overlay (segmentation and obstacle outlines over the colour image).
     #[arg(long, value_name = "PNG")]
     overlay: Option<PathBuf>,
+    /// Also write the class the pipeline decided for every pixel (8-bit PNG, the camera's
+    /// label ids, as `evade seg predict`): the input labels, with each fitted known object's
+    /// pixels given the class decided for the whole object and unknown obstacles' pixels
+    /// marked unknown.
+    #[arg(long, value_name = "PNG")]
+    classes: Option<PathBuf>,
 }
 
 /// `evade calibrate`.
@@ -198,6 +204,10 @@ pub fn perceive_cmd(a: &PerceiveArgs) -> Result<ExitCode> {
         )?;
         img.write_png(path)
             .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &a.classes {
+        let camera = &l.prepared.camera;
+        evade_seg::image::write_labels(path, camera.width, camera.height, &p.pixel_classes)?;
     }
     let summary: Vec<_> = p
         .obstacles
@@ -418,6 +428,10 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
     let config = read_config(a.config.as_deref())?;
     let cfg = ScoreConfig::default();
     let mut scores = Vec::with_capacity(frames.len());
+    // The pipeline's final class of every pixel (the recogniser's labels, with each fitted
+    // known object's pixels given the class decided for the object and unknown obstacles'
+    // pixels marked unknown) against the frame's true labels.
+    let mut pixels = evade_seg::eval::Confusion::new(evade_camera::labels::CLASS_COUNT);
     for dir in &frames {
         let frame = evade_camera::read_frame(dir)
             .with_context(|| format!("reading frame {}", dir.display()))?;
@@ -445,9 +459,13 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
                 )
             }
         };
-        let obstacles = perceived
-            .with_context(|| format!("perceiving {}", dir.display()))?
-            .obstacles;
+        let perceived = perceived.with_context(|| format!("perceiving {}", dir.display()))?;
+        if let Some(labels) = &frame.labels {
+            pixels
+                .add(&labels.data, &perceived.pixel_classes)
+                .with_context(|| format!("{}: scoring pixel classes", dir.display()))?;
+        }
+        let obstacles = perceived.obstacles;
         let objects: Vec<evade_geometry::Object> =
             truth.objects.iter().map(|t| t.object()).collect();
         let items: Vec<TruthItem> = objects
@@ -498,6 +516,7 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
     let min_cover = |it: &mut dyn Iterator<Item = f64>| it.fold(1.0f64, f64::min);
     let false_obstacles: usize = scores.iter().map(|(_, s, _)| s.false_obstacles.len()).sum();
     let unmeasured: usize = scores.iter().map(|(_, s, _)| s.unmeasured.len()).sum();
+    let pixel_report = pixels.report();
     let summary = json!({
         "frames": scores.len(),
         "recogniser": format!("{:?}", a.recogniser).to_lowercase(),
@@ -523,6 +542,15 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
         "unmeasured_objects": unmeasured,
         "obstacle_volume_m3_mean": scores.iter().map(|(_, s, _)| s.obstacle_volume).sum::<f64>()
             / scores.len().max(1) as f64,
+        "pixel_classes": {
+            "mean_iou": pixel_report.mean_iou,
+            "recall": pixel_report
+                .classes
+                .iter()
+                .filter(|c| c.pixels > 0)
+                .map(|c| (c.name.clone(), json!(c.recall)))
+                .collect::<serde_json::Map<_, _>>(),
+        },
     });
     if a.json {
         let frames: Vec<_> = scores
@@ -536,6 +564,12 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!("{}", serde_json::to_string_pretty(&summary)?);
+    if pixel_report.pixels > 0 {
+        println!(
+            "\npixel classes after perception (truth labels.png):\n{}",
+            pixel_report.to_table()
+        );
+    }
     let mut failures = Vec::new();
     for (d, k) in &known {
         if !k.within(cfg.known_tolerance) {

@@ -27,6 +27,9 @@ pub enum SegCommand {
     Predict(PredictArgs),
     /// Train the boundary refiner of a trained network on frames it was not trained on.
     TrainRefine(TrainRefineArgs),
+    /// Choose a boundary refiner's score offset for one class: the smallest that gives the
+    /// class a recall on labelled tuning frames.
+    CalibrateRefiner(CalibrateRefinerArgs),
 }
 
 /// `evade seg train`.
@@ -155,6 +158,33 @@ pub struct TrainRefineArgs {
     pub quiet: bool,
 }
 
+/// `evade seg calibrate-refiner`.
+#[derive(Args, Debug)]
+pub struct CalibrateRefinerArgs {
+    /// Labelled tuning frames (directories, or directories holding them) that neither the
+    /// network nor the refiner was trained on, nor the frames the result will be judged on.
+    #[arg(long, required = true, num_args = 1..)]
+    pub data: Vec<PathBuf>,
+    /// The refiner file to calibrate.
+    #[arg(long)]
+    pub refiner: PathBuf,
+    /// Its network (default: the shipped one).
+    #[arg(long)]
+    pub weights: Option<PathBuf>,
+    /// The class whose score offset is chosen (a label name, e.g. `base`).
+    #[arg(long)]
+    pub class: String,
+    /// The recall of the class to reach on the tuning frames.
+    #[arg(long, default_value_t = 0.99)]
+    pub min_recall: f64,
+    /// The largest offset tried (from 0 in steps of 0.1).
+    #[arg(long, default_value_t = 4.0)]
+    pub max_offset: f32,
+    /// Output refiner file (the input's weights and metadata, with the chosen offset).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
 /// `evade seg eval`.
 #[derive(Args, Debug)]
 pub struct EvalArgs {
@@ -216,6 +246,7 @@ pub fn seg(command: &SegCommand) -> Result<ExitCode> {
         SegCommand::Eval(a) => eval_cmd(a),
         SegCommand::Predict(a) => predict_cmd(a),
         SegCommand::TrainRefine(a) => train_refine_cmd(a),
+        SegCommand::CalibrateRefiner(a) => calibrate_refiner_cmd(a),
     }
 }
 
@@ -464,6 +495,111 @@ fn predict_cmd(a: &PredictArgs) -> Result<ExitCode> {
     let depth = frame_depth(&seg, &a.frame_dir, rgb.width, rgb.height)?;
     let labels = seg.predict_rgbd(rgb.width, rgb.height, &rgb.data, depth.as_deref())?;
     evade_seg::image::write_labels(&a.out, rgb.width, rgb.height, &labels)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn calibrate_refiner_cmd(a: &CalibrateRefinerArgs) -> Result<ExitCode> {
+    let class = evade_camera::labels::CLASS_NAMES
+        .iter()
+        .position(|n| *n == a.class)
+        .with_context(|| {
+            format!(
+                "--class {}: expected one of {}",
+                a.class,
+                evade_camera::labels::CLASS_NAMES.join(", ")
+            )
+        })?;
+    if !(a.min_recall > 0.0 && a.min_recall <= 1.0) {
+        bail!("--min-recall {}: expected a number in (0, 1]", a.min_recall);
+    }
+    if !(a.max_offset >= 0.0 && a.max_offset <= 20.0) {
+        bail!(
+            "--max-offset {}: expected a number in [0, 20]",
+            a.max_offset
+        );
+    }
+    let what = format!("--refiner {}", a.refiner.display());
+    let bytes = std::fs::read(&a.refiner).with_context(|| what.clone())?;
+    let refiner = Refiner::from_bytes(&bytes, &what)?;
+    let mut offsets = refiner.class_offsets().to_vec();
+    let seg = segmenter(&a.weights, &None)?
+        .with_refiner(Some(refiner.clone()))
+        .with_context(|| what.clone())?;
+    if class >= offsets.len() {
+        bail!(
+            "--class {}: the refiner has {} classes",
+            a.class,
+            offsets.len()
+        );
+    }
+    // Scores with this class's offset at 0: the sweep adds each candidate offset to them.
+    let zeroed = {
+        let mut o = offsets.clone();
+        o[class] = 0.0;
+        refiner.with_class_offsets(o)?
+    };
+    let steps = (a.max_offset * 10.0).round() as usize;
+    let mut sweep = refine::OffsetSweep::new(class, (0..=steps).map(|i| i as f32 * 0.1).collect());
+    let frames = train::list_frames(&a.data)?;
+    for dir in &frames {
+        let img = evade_seg::image::read_labelled(dir)?;
+        let depth = evade_seg::image::read_depth(dir, img.rgb.width, img.rgb.height)?;
+        let (upsampled, probs) = seg.upsampled_probs(&img.rgb, &depth)?;
+        let view = refine::FrameView {
+            width: img.rgb.width,
+            height: img.rgb.height,
+            rgb: &img.rgb.data,
+            depth: &depth,
+            probs: &probs,
+        };
+        let (candidates, scores) = zeroed.scores(&view, &upsampled)?;
+        sweep
+            .add(&img.labels, &upsampled, &candidates, &scores)
+            .with_context(|| dir.display().to_string())?;
+    }
+    let rows: Vec<serde_json::Value> = (0..sweep.offsets.len())
+        .map(|j| {
+            let (recall, precision, iou) = sweep.metrics(j);
+            serde_json::json!({
+                "offset": sweep.offsets[j],
+                "recall": recall,
+                "precision": precision,
+                "iou": iou,
+            })
+        })
+        .collect();
+    let Some((j, offset)) = refine::calibrate_offset(&sweep, a.min_recall) else {
+        bail!(
+            "{}: no offset up to {} gives {} a recall of {} on the {} frames (at {}: {:?})",
+            what,
+            a.max_offset,
+            a.class,
+            a.min_recall,
+            frames.len(),
+            a.max_offset,
+            sweep.metrics(sweep.offsets.len() - 1).0
+        );
+    };
+    offsets[class] = offset;
+    let report = serde_json::json!({
+        "class": a.class,
+        "min_recall": a.min_recall,
+        "frames": frames.len(),
+        "offset": offset,
+        "chosen": rows[j],
+        "at_zero": rows[0],
+    });
+    refine::save_with_offsets(&bytes, &what, &offsets, &report.to_string(), &a.out)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&serde_json::json!({
+            "out": a.out,
+            "class_offsets": offsets,
+            "report": report,
+            "sweep": rows,
+        }))?
+    );
     Ok(ExitCode::SUCCESS)
 }
 
