@@ -199,8 +199,10 @@ pub struct CylinderFit {
 ///    visible arc keeps its curvature;
 /// 3. the width when the arc fit agrees within 1.5 cm, then the arc fit over at least 60°.
 ///
-/// `radius_prior` (the known radius) bounds the estimate to ±25 % and is used alone when the
-/// data cannot decide; without a prior the data must decide.
+/// `radius_prior` (the known radius) bounds the estimate to ±25 % (a wide-arc estimate up to
+/// ±40 % off is held at the bound: the data say "smaller" or "larger", which the bound is
+/// nearer to than the prior) and is used alone when the data cannot decide; without a prior
+/// the data must decide.
 pub fn fit_upright_cylinder(
     points: &[DVec3],
     viewpoint: DVec3,
@@ -266,11 +268,20 @@ pub fn fit_upright_cylinder(
     });
     let free_arc = free.map_or(0.0, |f| arc_coverage(&side, f.center));
     let plausible = |r: f64| radius_prior.is_none_or(|p| (r - p).abs() <= 0.25 * p);
-    let radius = match free {
-        Some(f) if (f.radius - r_width).abs() <= WIDTH_AGREES && plausible(r_width) => r_width,
-        Some(f) if free_arc >= WIDE_ARC.to_radians() && plausible(f.radius) => f.radius,
-        Some(f) if (f.radius - r_width).abs() <= 0.015 && plausible(r_width) => r_width,
-        Some(f) if free_arc >= NARROW_ARC.to_radians() && plausible(f.radius) => f.radius,
+    // Into the prior's ±25 %, from as far as ±40 %.
+    let clamped = |r: f64| match radius_prior {
+        None => Some(r),
+        Some(p) if (r - p).abs() <= 0.4 * p => Some(r.clamp(0.75 * p, 1.25 * p)),
+        Some(_) => None,
+    };
+    let wide = free
+        .filter(|_| free_arc >= WIDE_ARC.to_radians())
+        .and_then(|f| clamped(f.radius));
+    let radius = match (free, wide) {
+        (Some(f), _) if (f.radius - r_width).abs() <= WIDTH_AGREES && plausible(r_width) => r_width,
+        (_, Some(r)) => r,
+        (Some(f), _) if (f.radius - r_width).abs() <= 0.015 && plausible(r_width) => r_width,
+        (Some(f), _) if free_arc >= NARROW_ARC.to_radians() && plausible(f.radius) => f.radius,
         _ => match radius_prior {
             Some(p) => p,
             None if r_width > 0.0 => r_width,
@@ -480,6 +491,21 @@ mod tests {
             (fit.center.truncate() - c.truncate()).length() < 0.004,
             "{fit:?}"
         );
+    }
+
+    /// The data put the radius below the prior's ±25 % (a 2.8 cm cylinder, prior 4 cm): the
+    /// estimate is held at the range's edge (3 cm), not replaced by the prior.
+    #[test]
+    fn a_radius_just_outside_the_prior_range_is_clamped_not_dropped() {
+        let (c, r) = (DVec3::new(0.25, 0.35, 0.04), 0.028);
+        let eye = DVec3::new(0.0, 1.75, 0.1);
+        let pts = visible_cylinder(c, r, 0.08, eye, 0.001, 2000, 5);
+        let fit = fit_upright_cylinder(&pts, eye, Some(-0.01), 0.03, Some(0.04), 0.0).unwrap();
+        assert!((fit.radius - 0.03).abs() < 1e-6, "{fit:?}");
+        // Far outside (half the prior): the prior.
+        let pts = visible_cylinder(c, 0.02, 0.08, eye, 0.001, 2000, 5);
+        let fit = fit_upright_cylinder(&pts, eye, Some(-0.01), 0.03, Some(0.04), 0.0).unwrap();
+        assert!((fit.radius - 0.04).abs() < 1e-6, "{fit:?}");
     }
 
     #[test]

@@ -174,7 +174,10 @@ pub struct PerceptionConfig {
     /// Padding around the robot's collision spheres for the self-filter.
     pub self_padding: f64,
     /// Padding within which robot-labelled pixels are dropped (labels must agree with the
-    /// model: a "robot" pixel far from the robot is kept as a possible obstacle).
+    /// model: a "robot" pixel far from the robot is kept as a possible obstacle). 5 cm: at
+    /// 8 cm the part of an unknown box next to the arm that the segmenter took for the robot
+    /// was dropped (91 % covered); at 3–5 cm no robot point became an obstacle on 560 random
+    /// layouts.
     pub robot_label_padding: f64,
     /// Cells that touch within this many cells join a cluster.
     pub cluster_reach: i32,
@@ -214,7 +217,7 @@ impl Default for PerceptionConfig {
             static_boxes: vec![StaticBox::seed_table(), StaticBox::seed_wall()],
             static_tolerance: 0.015,
             self_padding: 0.02,
-            robot_label_padding: 0.08,
+            robot_label_padding: 0.05,
             cluster_reach: 1,
             min_cluster_voxels: 8,
             min_cluster_points: 30,
@@ -612,12 +615,27 @@ pub fn perceive(
         |p| !structure.is_static(p),
         |q| space(q) == Space::Open,
     );
+    // The highest point of each cell: a cell's average lies below the object's top edge,
+    // and the shadow of a thin object's top, cast from there, would pass under the top of
+    // its hidden back (a 4 cm box seen almost edge-on was 87 % covered).
+    let inv = 1.0 / cfg.voxel_size as f32;
+    let mut top: Vec<Option<Vec3>> = vec![None; grid.len()];
+    for &(i, _) in &members {
+        let p = cloud.points[i as usize];
+        if let Some(g) = key_of(p, inv).and_then(|k| grid.map.get(k)) {
+            let t = &mut top[g as usize];
+            if t.is_none_or(|t| p.z > t.z) {
+                *t = Some(p);
+            }
+        }
+    }
     for (c, hidden) in clusters.iter().zip(hidden) {
         let mut surface: Vec<Vec3> = c.iter().map(|&i| grid.points[i]).collect();
         let points: usize = c.iter().map(|&i| grid.counts[i] as usize).sum();
         let low = surface.iter().map(|p| p.z).fold(f32::MAX, f32::min) as f64;
         let mean = (surface.iter().copied().sum::<Vec3>() / surface.len() as f32).as_dvec3();
         let support = cfg.support_under(mean.x, mean.y, low);
+        surface.extend(c.iter().filter_map(|&g| top[g]));
         surface.extend(hidden);
         let params = ShadowParams {
             viewpoint: vp,

@@ -157,44 +157,63 @@ fn validation_3_unknown_object_is_an_obstacle() {
 
 #[test]
 fn random_layouts_with_labels() {
+    for seed in 1..=6u64 {
+        check_random_layout(seed, true);
+    }
+}
+
+/// The pipeline on the random layout of scene seed `seed` (half resolution), with the true
+/// labels or label-free: the checks of [`check_items`] on the objects it can measure.
+fn check_random_layout(seed: u64, labels: bool) {
+    check_random_layout_relabelled(seed, labels, |_| {});
+}
+
+/// As [`check_random_layout`], with `relabel` editing the true label image
+/// first (a segmenter's mistakes).
+fn check_random_layout_relabelled(
+    seed: u64,
+    labels: bool,
+    relabel: impl Fn(&mut evade_camera::LabelImage),
+) {
     let params = RandomSceneParams {
         half: true,
         ..RandomSceneParams::default()
     };
-    for seed in 1..=6u64 {
-        let s = random_scene(seed, &params);
-        let (frame, truth) = render_scene(
-            "random",
-            Some(seed),
-            &s.scene,
-            &s.joints,
-            &s.camera,
-            &s.options,
-        );
-        // Objects the camera barely sees (hidden behind others) cannot be measured: the
-        // score leaves out those under a third of their unoccluded pixel count.
-        let items: Vec<TruthItem> = s
-            .scene
-            .objects
-            .iter()
-            .map(|object| TruthItem {
-                object,
-                visible_pixels: truth
-                    .objects
-                    .iter()
-                    .find(|t| t.name == object.name)
-                    .map(|t| t.visible_pixels),
-            })
-            .collect();
-        let p = run(&s.scene, &s.joints, &frame, true);
-        check_items(
-            &items,
-            s.camera.base_from_camera.translation,
-            s.camera.fx,
-            &p,
-            &format!("random {seed}"),
-        );
+    let s = random_scene(seed, &params);
+    let (mut frame, truth) = render_scene(
+        "random",
+        Some(seed),
+        &s.scene,
+        &s.joints,
+        &s.camera,
+        &s.options,
+    );
+    if let Some(l) = frame.labels.as_mut() {
+        relabel(l);
     }
+    // Objects the camera barely sees (hidden behind others) cannot be measured: the score
+    // leaves out those under a third of their unoccluded pixel count.
+    let items: Vec<TruthItem> = s
+        .scene
+        .objects
+        .iter()
+        .map(|object| TruthItem {
+            object,
+            visible_pixels: truth
+                .objects
+                .iter()
+                .find(|t| t.name == object.name)
+                .map(|t| t.visible_pixels),
+        })
+        .collect();
+    let p = run(&s.scene, &s.joints, &frame, labels);
+    check_items(
+        &items,
+        s.camera.base_from_camera.translation,
+        s.camera.fx,
+        &p,
+        &format!("random {seed}, labels {labels}"),
+    );
 }
 
 #[test]
@@ -368,6 +387,50 @@ fn validation_2_relabelling_obj2(
         }
     }
     (scene, q, frame, obj2)
+}
+
+/// A flat box (4 cm high, 15 cm deep) seen almost edge-on: frame 141 of the 200 random
+/// layouts (`evade sim dataset --seed 11`). Its top edge, not its cells' averages, casts the
+/// shadow over its hidden back, so the back's top layer is covered too (87 % covered
+/// without).
+#[test]
+fn a_flat_box_seen_edge_on_is_covered() {
+    let seed = evade_camera::dataset::frame_seed(11, 141);
+    check_random_layout(seed, true);
+    check_random_layout(seed, false);
+}
+
+/// An unknown box next to the arm whose pixels near the robot's are labelled robot (what the
+/// shipped segmenter did on frame 196 of the 200 random layouts: a fifth of the box). Only
+/// robot-labelled points close to the robot's own model are dropped, so the box stays
+/// covered.
+#[test]
+fn an_unknown_object_next_to_the_arm_partly_labelled_robot_is_covered() {
+    let seed = evade_camera::dataset::frame_seed(11, 196);
+    check_random_layout_relabelled(seed, true, |labels| {
+        let (w, h) = (labels.width as usize, labels.height as usize);
+        let (robot, unknown) = (4u8, 7u8);
+        let near_robot = |i: usize| {
+            let (u, v) = ((i % w) as isize, (i / w) as isize);
+            (-20..=20isize).any(|dv| {
+                (-20..=20isize).any(|du| {
+                    let (uu, vv) = (u + du, v + dv);
+                    uu >= 0
+                        && vv >= 0
+                        && (uu as usize) < w
+                        && (vv as usize) < h
+                        && labels.data[vv as usize * w + uu as usize] == robot
+                })
+            })
+        };
+        let bled: Vec<usize> = (0..w * h)
+            .filter(|&i| labels.data[i] == unknown && near_robot(i))
+            .collect();
+        assert!(bled.len() > 300, "{} pixels relabelled", bled.len());
+        for i in bled {
+            labels.data[i] = robot;
+        }
+    });
 }
 
 /// Validation 2 with every pixel of the mahogany cylinder labelled as the orange one (a
