@@ -152,13 +152,32 @@ fn train_fine_tune_eval_predict() {
         .output()
         .unwrap();
     ok(&out);
-    // Its wall offset, calibrated on the same frames (a test; real tuning frames are
-    // separate): the recall reached is reported, and the file loads with the offset.
+    // A class's offset, calibrated on the same frames (a test; real tuning frames are
+    // separate). The class: one the briefly trained network gets partly right, per the
+    // evaluation just run; asking for the recall it has at offset 0 chooses offset 0.
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (class, id, recall) = report["report"]["classes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|c| {
+            let r = c["recall"].as_f64()?;
+            let (name, id) = (c["name"].as_str()?.to_string(), c["id"].as_u64()?);
+            (r > 0.0 && r < 1.0).then_some((name, id, r))
+        })
+        .next()
+        .expect("a class the network gets partly right");
     let calibrated = dir.join("refine_cal.safetensors");
-    let calibrate = |class: &str, recall: &str, out: &std::path::Path| {
+    let calibrate = |class: &str, recall: f64, max_offset: &str, out: &std::path::Path| {
         evade()
             .args(["seg", "calibrate-refiner", "--class", class])
-            .args(["--min-recall", recall, "--data"])
+            .args([
+                "--min-recall",
+                &recall.to_string(),
+                "--max-offset",
+                max_offset,
+            ])
+            .arg("--data")
             .arg(&data)
             .arg("--weights")
             .arg(&rgbd)
@@ -169,21 +188,22 @@ fn train_fine_tune_eval_predict() {
             .output()
             .unwrap()
     };
-    let out = calibrate("wall", "0.1", &calibrated);
+    let out = calibrate(&class, recall * (1.0 - 1e-9), "4", &calibrated);
     ok(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let recall = v["report"]["chosen"]["recall"].as_f64().unwrap();
-    assert!(recall >= 0.1, "{v}");
-    let offset = v["class_offsets"][6].as_f64().unwrap();
+    assert_eq!(v["report"]["offset"], 0.0, "{v}");
+    let chosen = v["report"]["chosen"]["recall"].as_f64().unwrap();
+    assert!((chosen - recall).abs() < 1e-9, "{v}");
     let loaded = evade_seg::refine::Refiner::load(&calibrated).unwrap();
-    assert!((f64::from(loaded.class_offsets()[6]) - offset).abs() < 1e-6);
-    // An unknown class, and a recall no offset reaches: clear errors, nothing written.
+    assert_eq!(loaded.class_offsets()[id as usize], 0.0);
+    // An unknown class, and a recall no offset (here only 0) reaches: clear errors, nothing
+    // written.
     let unwritten = dir.join("unwritten.safetensors");
     for (class, recall, needle) in [
-        ("bogus", "0.5", "--class bogus"),
-        ("wall", "1.0", "no offset up to"),
+        ("bogus", 0.5, "--class bogus"),
+        (class.as_str(), 1.0, "no offset up to"),
     ] {
-        let out = calibrate(class, recall, &unwritten);
+        let out = calibrate(class, recall, "0", &unwritten);
         assert_eq!(out.status.code(), Some(2));
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle), "{err}");

@@ -1023,19 +1023,16 @@ impl OffsetSweep {
             self.false_negative[j] += fneg;
             self.false_positive[j] += fp;
         }
-        // In the band: the class wins where its score plus the offset beats every other
-        // class's score, i.e. where the offset exceeds the pixel's margin.
+        // In the band: the class wins where its score plus the offset beats the other
+        // classes' scores as [`Refiner::refine`] takes the best (the first of equal scores):
+        // above those of lower classes, at least those of higher ones.
+        let best_of = |s: &[f32]| s.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         for (&i, s) in candidates.iter().zip(scores.chunks_exact(k.max(1))) {
-            let other = s
-                .iter()
-                .enumerate()
-                .filter(|&(j, _)| j != self.class)
-                .map(|(_, &v)| v)
-                .fold(f32::NEG_INFINITY, f32::max);
-            let margin = other - s[self.class];
+            let below = best_of(&s[..self.class]) - s[self.class];
+            let above = best_of(&s[self.class + 1..]) - s[self.class];
             let truly = truth[i as usize] == c;
             for (j, &offset) in self.offsets.iter().enumerate() {
-                match (truly, offset > margin) {
+                match (truly, offset > below && offset >= above) {
                     (true, true) => self.true_positive[j] += 1,
                     (true, false) => self.false_negative[j] += 1,
                     (false, true) => self.false_positive[j] += 1,

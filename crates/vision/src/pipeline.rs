@@ -777,7 +777,6 @@ fn band_classes(band: &Recogniser, rgb: &[u8]) -> Vec<u8> {
 /// Pseudo class of hue-band pixels before they are told apart by size.
 const BAND: u8 = 255;
 
-/// Appends the cells of `b` to `a` (cells present in both are averaged by count).
 /// How far (pixels) a fitted object's class reaches into the pixels next to it that have
 /// no point (the flying-pixel filter drops a silhouette's edge pixels).
 const UNMEASURED_REACH: usize = 3;
@@ -814,6 +813,7 @@ fn spread_to_unmeasured(
     }
 }
 
+/// Appends the cells of `b` to `a` (cells present in both are averaged by count).
 fn merge_grids(
     mut a: crate::voxel::VoxelCloud,
     b: crate::voxel::VoxelCloud,
@@ -1110,7 +1110,8 @@ impl<'a> FitContext<'a> {
             if size_mismatch(f.object, width, height) < SIZE_MATCH {
                 continue;
             }
-            let Some(object) = self.class_by_size(&f.instance, &known) else {
+            let Some(object) = class_of_size((width, height), f.instance.points.len(), &known)
+            else {
                 continue;
             };
             if std::ptr::eq(object, f.object) {
@@ -1155,22 +1156,8 @@ impl<'a> FitContext<'a> {
         inst: &Instance,
         candidates: &[&'a KnownObject],
     ) -> Option<&'a KnownObject> {
-        let (width, height) = self.measured_size(inst)?;
-        let obj = candidates
-            .iter()
-            .copied()
-            .filter(|k| inst.points.len() >= k.min_points)
-            .map(|k| (k, size_mismatch(k, width, height)))
-            .filter(|(_, score)| *score < SIZE_MATCH)
-            .min_by(|a, b| a.1.total_cmp(&b.1))?
-            .0;
-        tracing::debug!(
-            label = obj.label.name(),
-            width,
-            height,
-            "recognised by size"
-        );
-        Some(obj)
+        let size = self.measured_size(inst)?;
+        class_of_size(size, inst.points.len(), candidates)
     }
 
     /// Label-free: which known object an instance is, by its visible width (across the view)
@@ -1180,6 +1167,30 @@ impl<'a> FitContext<'a> {
         let obj = self.class_by_size(inst, &known)?;
         self.fit(inst, obj, obj.radius).map(|o| (obj, o))
     }
+}
+
+/// Of `candidates`, the known object (with at most `points` as its fewest points) whose
+/// diameter and height a measured `(width, height)` matches best, if any matches at all.
+fn class_of_size<'a>(
+    (width, height): (f64, f64),
+    points: usize,
+    candidates: &[&'a KnownObject],
+) -> Option<&'a KnownObject> {
+    let obj = candidates
+        .iter()
+        .copied()
+        .filter(|k| points >= k.min_points)
+        .map(|k| (k, size_mismatch(k, width, height)))
+        .filter(|(_, score)| *score < SIZE_MATCH)
+        .min_by(|a, b| a.1.total_cmp(&b.1))?
+        .0;
+    tracing::debug!(
+        label = obj.label.name(),
+        width,
+        height,
+        "recognised by size"
+    );
+    Some(obj)
 }
 
 /// Below this [`size_mismatch`], a measured size matches a known object.

@@ -541,7 +541,9 @@ fn calibrate_refiner_cmd(a: &CalibrateRefinerArgs) -> Result<ExitCode> {
     let steps = (a.max_offset * 10.0).round() as usize;
     let mut sweep = refine::OffsetSweep::new(class, (0..=steps).map(|i| i as f32 * 0.1).collect());
     let frames = train::list_frames(&a.data)?;
+    let bar = indicatif::ProgressBar::new(frames.len() as u64);
     for dir in &frames {
+        bar.inc(1);
         let img = evade_seg::image::read_labelled(dir)?;
         let depth = evade_seg::image::read_depth(dir, img.rgb.width, img.rgb.height)?;
         let (upsampled, probs) = seg.upsampled_probs(&img.rgb, &depth)?;
@@ -557,6 +559,7 @@ fn calibrate_refiner_cmd(a: &CalibrateRefinerArgs) -> Result<ExitCode> {
             .add(&img.labels, &upsampled, &candidates, &scores)
             .with_context(|| dir.display().to_string())?;
     }
+    bar.finish_and_clear();
     let rows: Vec<serde_json::Value> = (0..sweep.offsets.len())
         .map(|j| {
             let (recall, precision, iou) = sweep.metrics(j);
