@@ -142,15 +142,18 @@ fn train_fine_tune_eval_predict() {
     assert_eq!(summary["train_frames"], 1, "{summary}");
     assert_eq!(summary["val_frames"], 1, "{summary}");
     assert_eq!(summary["epochs"].as_array().map(Vec::len), Some(2));
-    let out = evade()
-        .args(["seg", "eval", "--json", "--data"])
-        .arg(&data)
-        .arg("--weights")
-        .arg(&rgbd)
-        .arg("--refiner")
-        .arg(&refiner)
-        .output()
-        .unwrap();
+    let eval_refined = |weights: &Path| {
+        evade()
+            .args(["seg", "eval", "--json", "--data"])
+            .arg(&data)
+            .arg("--weights")
+            .arg(weights)
+            .arg("--refiner")
+            .arg(&refiner)
+            .output()
+            .unwrap()
+    };
+    let out = eval_refined(&rgbd);
     ok(&out);
     // A class's offset, calibrated on the same frames (a test; real tuning frames are
     // separate). The class: one the briefly trained network gets partly right, per the
@@ -209,15 +212,7 @@ fn train_fine_tune_eval_predict() {
         assert!(err.contains(needle), "{err}");
         assert!(!unwritten.exists());
     }
-    let out = evade()
-        .args(["seg", "eval", "--json", "--data"])
-        .arg(&data)
-        .arg("--weights")
-        .arg(&rgb)
-        .arg("--refiner")
-        .arg(&refiner)
-        .output()
-        .unwrap();
+    let out = eval_refined(&rgb);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(

@@ -44,10 +44,7 @@ fn bench_inference(c: &mut Criterion) {
     let mut group = c.benchmark_group("seg");
     group.sample_size(20);
     let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/frame"));
-    let sim = evade_seg::image::read_labelled(dir).and_then(|img| {
-        let d = evade_seg::image::read_depth(dir, img.rgb.width, img.rgb.height)?;
-        Ok((img.rgb, d))
-    });
+    let sim = evade_seg::image::read_labelled_rgbd(dir).map(|(img, d)| (img.rgb, d));
     match (sim, Segmenter::embedded_network()) {
         (Ok((img, d)), Ok(plain)) => {
             for (name, s) in [("sim_frame_refined", &seg), ("sim_frame_unrefined", &plain)] {

@@ -121,6 +121,13 @@ pub fn read_labelled(frame_dir: &Path) -> Result<LabelledImage, SegError> {
     Ok(LabelledImage { rgb, labels })
 }
 
+/// [`read_labelled`] and the depth registered to its colour image ([`read_depth`]).
+pub fn read_labelled_rgbd(frame_dir: &Path) -> Result<(LabelledImage, Vec<f32>), SegError> {
+    let img = read_labelled(frame_dir)?;
+    let depth = read_depth(frame_dir, img.rgb.width, img.rgb.height)?;
+    Ok((img, depth))
+}
+
 /// Decodes a 16-bit grey PNG into its raw samples. Never panics on bad bytes.
 pub fn decode_depth_png(bytes: &[u8]) -> Result<(usize, usize, Vec<u16>), String> {
     let decoder = png::Decoder::new(bytes);

@@ -45,7 +45,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::SegError;
 use crate::eval::Confusion;
-use crate::image::{read_depth, read_labelled};
+use crate::image::read_labelled_rgbd;
+use crate::upsample::best_class;
 
 /// Patch points per side (offsets `−2s..=2s` in steps of `s`).
 const PATCH: usize = 5;
@@ -291,13 +292,7 @@ impl Refiner {
         let candidates = self.band(frame, labels)?;
         let mut best = vec![0u8; candidates.len()];
         self.score_band(frame, labels, &candidates, &mut best, 1, |best, scores| {
-            let mut top = (0usize, f32::NEG_INFINITY);
-            for (c, &v) in scores[..k].iter().enumerate() {
-                if v > top.1 {
-                    top = (c, v);
-                }
-            }
-            best[0] = top.0 as u8;
+            best[0] = best_class(scores[..k].iter().copied()).0 as u8;
         })?;
         for (&i, &c) in candidates.iter().zip(&best) {
             labels[i as usize] = c;
@@ -634,12 +629,11 @@ pub fn candidates(labels: &[u8], width: usize, height: usize, radius: usize) -> 
 
 /// The features of pixel `i` of `frame` into `out` (`config.features()` values): per point
 /// of the 5×5 patch its colour difference to the pixel (/64) and depth difference (×8,
-/// clamped to ±2, 0 without a reading); per point of the inner 3×3 its upsampled
-/// probabilities (one-hot of `upsampled`, the upsampling's labels, where `frame.probs` holds
-/// zeros); then the pixel's colour (/255) and depth ((d − 1.6)/0.5, 0 without a reading).
-/// Patch points outside the frame take the nearest border pixel. (Probabilities at all 25
-/// points, 304 features instead of 176, gained 0.0016 mean IoU on held-out frames for 40 %
-/// more time.)
+/// clamped to ±2, 0 without a reading); per point of the centred
+/// [`RefinerConfig::probs_side`]² square its upsampled probabilities (one-hot of `upsampled`,
+/// the upsampling's labels, where `frame.probs` holds zeros); then the pixel's colour (/255)
+/// and depth ((d − 1.6)/0.5, 0 without a reading). Patch points outside the frame take the
+/// nearest border pixel.
 pub fn features(
     config: &RefinerConfig,
     frame: &FrameView,
@@ -764,9 +758,8 @@ pub fn collect(
     let mut rng = StdRng::seed_from_u64(seed);
     let mut row = vec![0f32; nf];
     for dir in frames {
-        let img = read_labelled(dir)?;
+        let (img, depth) = read_labelled_rgbd(dir)?;
         let (w, h) = (img.rgb.width, img.rgb.height);
-        let depth = read_depth(dir, w, h)?;
         let (labels, probs) = segmenter.upsampled_probs(&img.rgb, &depth)?;
         if let Some(&bad) = img.labels.iter().find(|&&l| l as usize >= config.classes) {
             return Err(SegError::BadInput(format!(
@@ -927,16 +920,7 @@ pub fn baseline(config: &RefinerConfig, set: &SampleSet) -> Result<Confusion, Se
     let (k, c0, nf) = (config.classes, config.centre_probs(), set.features);
     let mut confusion = Confusion::new(k);
     let pred: Vec<u8> = (0..set.len())
-        .map(|i| {
-            let p = &set.data[i * nf + c0..][..k];
-            let mut best = (0usize, f32::NEG_INFINITY);
-            for (c, v) in p.iter().enumerate() {
-                if v.to_f32() > best.1 {
-                    best = (c, v.to_f32());
-                }
-            }
-            best.0 as u8
-        })
+        .map(|i| best_class(set.data[i * nf + c0..][..k].iter().map(|v| v.to_f32())).0 as u8)
         .collect();
     confusion.add(&set.labels, &pred)?;
     Ok(confusion)
@@ -1065,6 +1049,46 @@ pub fn calibrate_offset(sweep: &OffsetSweep, min_recall: f64) -> Option<(usize, 
     (0..sweep.offsets.len())
         .find(|&j| sweep.metrics(j).0.is_some_and(|r| r >= min_recall))
         .map(|j| (j, sweep.offsets[j]))
+}
+
+/// Sweeps `offsets` of `class`'s score of `segmenter`'s refiner (its other classes' offsets
+/// kept) over labelled frames: the network and upsampling run once per frame, the band is
+/// scored once with this class's offset at 0, and [`OffsetSweep::add`] counts each offset.
+pub fn sweep_offsets(
+    segmenter: &crate::Segmenter,
+    class: usize,
+    offsets: Vec<f32>,
+    frames: &[PathBuf],
+    progress: &indicatif::ProgressBar,
+) -> Result<OffsetSweep, SegError> {
+    let refiner = segmenter
+        .refiner()
+        .ok_or_else(|| SegError::BadInput("an offset sweep needs a refiner".into()))?;
+    let mut zeroed = refiner.offsets.clone();
+    if class >= zeroed.len() {
+        return Err(SegError::BadInput(format!(
+            "class {class}: the refiner has {} classes",
+            zeroed.len()
+        )));
+    }
+    zeroed[class] = 0.0;
+    let zeroed = refiner.clone().with_class_offsets(zeroed)?;
+    let mut sweep = OffsetSweep::new(class, offsets);
+    for dir in frames {
+        let (img, depth) = read_labelled_rgbd(dir)?;
+        let (upsampled, probs) = segmenter.upsampled_probs(&img.rgb, &depth)?;
+        let view = FrameView {
+            width: img.rgb.width,
+            height: img.rgb.height,
+            rgb: &img.rgb.data,
+            depth: &depth,
+            probs: &probs,
+        };
+        let (candidates, scores) = zeroed.scores(&view, &upsampled)?;
+        sweep.add(&img.labels, &upsampled, &candidates, &scores)?;
+        progress.inc(1);
+    }
+    Ok(sweep)
 }
 
 /// Writes a copy of the refiner file `bytes` (`what` names it in errors) with `offsets` as

@@ -96,6 +96,8 @@ pub(crate) fn bilinear_argmax(cells: &CellScores, width: usize, height: usize) -
                     &row_a[x0 * classes..][..classes],
                     &row_a[x1 * classes..][..classes],
                 );
+                // [`best_class`] written out, fused with the interpolation: through the
+                // helper this loop took 4–7 ms more per 960×540 frame.
                 let mut best = (0usize, f32::NEG_INFINITY);
                 for (c, (&a, &b)) in p0.iter().zip(p1).enumerate() {
                     let v = a * (1.0 - tx) + b * tx;
@@ -234,14 +236,10 @@ pub(crate) fn joint_bilateral(
             *v = (*v - m).exp();
             sum += *v;
         }
-        let mut arg = (0usize, f32::NEG_INFINITY);
-        for (c, v) in p.iter_mut().enumerate() {
+        for v in p.iter_mut() {
             *v /= sum;
-            if *v > arg.1 {
-                arg = (c, *v);
-            }
         }
-        *b = arg.0 as u8;
+        *b = best_class(p.iter().copied()).0 as u8;
     }
     // The TAPS×TAPS block of cells a pixel draws on starts at (floor(u) − BEFORE,
     // floor(v) − BEFORE).
@@ -345,6 +343,8 @@ pub(crate) fn joint_bilateral(
                             }
                         }
                     }
+                    // [`best_class`] written out: this runs once per pixel, and through the
+                    // helper it measured 1–3 ms slower per frame.
                     let mut arg = (0usize, f32::NEG_INFINITY);
                     for (c, &a) in acc.iter().enumerate() {
                         if a > arg.1 {
@@ -374,6 +374,19 @@ pub(crate) fn joint_bilateral(
             },
         );
     out
+}
+
+/// The index and value of the first largest of `scores` (`(0, −∞)` for none): the class a
+/// score vector picks, a tie going to the lower class.
+#[inline]
+pub(crate) fn best_class(scores: impl IntoIterator<Item = f32>) -> (usize, f32) {
+    let mut best = (0usize, f32::NEG_INFINITY);
+    for (c, v) in scores.into_iter().enumerate() {
+        if v > best.1 {
+            best = (c, v);
+        }
+    }
+    best
 }
 
 #[cfg(test)]

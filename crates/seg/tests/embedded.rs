@@ -6,7 +6,7 @@ use std::path::Path;
 
 use evade_seg::Segmenter;
 use evade_seg::eval::Confusion;
-use evade_seg::image::{read_depth, read_labelled};
+use evade_seg::image::read_labelled_rgbd;
 
 fn frame_dir() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/frame"))
@@ -17,8 +17,7 @@ fn embedded_weights_label_a_held_out_frame() {
     let seg = Segmenter::embedded().expect("shipped weights load");
     // What `ModelConfig::shipped` (and so the CLI's defaults) documents.
     assert_eq!(seg.config(), &evade_seg::model::ModelConfig::shipped());
-    let img = read_labelled(frame_dir()).expect("test frame");
-    let depth = read_depth(frame_dir(), img.rgb.width, img.rgb.height).expect("test depth");
+    let (img, depth) = read_labelled_rgbd(frame_dir()).expect("test frame");
     let pred = seg
         .predict_rgbd(img.rgb.width, img.rgb.height, &img.rgb.data, Some(&depth))
         .expect("prediction");
@@ -97,8 +96,7 @@ fn the_shipped_refiner_fits_the_shipped_network_only() {
         .with_refiner(Some(refiner.clone()))
         .expect_err("another network");
     assert!(e.to_string().contains("trained for"), "{e}");
-    let img = read_labelled(frame_dir()).expect("test frame");
-    let depth = read_depth(frame_dir(), img.rgb.width, img.rgb.height).expect("test depth");
+    let (img, depth) = read_labelled_rgbd(frame_dir()).expect("test frame");
     let (w, h) = (img.rgb.width, img.rgb.height);
     let right = |s: &Segmenter| {
         let pred = s.predict_rgbd(w, h, &img.rgb.data, Some(&depth)).unwrap();

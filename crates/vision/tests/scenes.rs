@@ -45,15 +45,20 @@ fn run(scene: &Scene, q: &Joints, frame: &Frame, labels: bool) -> Perception {
 /// Known cylinders within 1 cm (centre, diameter, height); every unknown object ≥ 95 %
 /// covered; no obstacle near no object; as many obstacles as objects at most.
 fn check(scene: &Scene, p: &Perception, what: &str) {
-    let truth: Vec<TruthItem> = scene
+    let truth = truth_items(scene);
+    check_items(&truth, DVec3::ZERO, 1.0, p, what)
+}
+
+/// Every object of `scene`, each scored however much of it is visible.
+fn truth_items(scene: &Scene) -> Vec<TruthItem<'_>> {
+    scene
         .objects
         .iter()
         .map(|object| TruthItem {
             object,
             visible_pixels: None,
         })
-        .collect();
-    check_items(&truth, DVec3::ZERO, 1.0, p, what)
+        .collect()
 }
 
 /// As [`check`], for objects whose visible pixel counts are known (the too hidden ones are
@@ -332,10 +337,22 @@ fn touching_cylinders_of_one_class_are_two_obstacles() {
     }
 }
 
-/// The indices of the pixels of `class`, and their extent `(x0, x1, y0, y1)` in an image of
-/// width `w` (inclusive).
-fn pixels_of(labels: &[u8], class: u8, w: usize) -> (Vec<usize>, (usize, usize, usize, usize)) {
-    let pixels: Vec<usize> = (0..labels.len()).filter(|&i| labels[i] == class).collect();
+/// The indices of the pixels of `class` in `labels`, and their extent `(x0, x1, y0, y1)`
+/// (inclusive); there must be more than `at_least` of them (the object is visible).
+fn pixels_of(
+    labels: &evade_camera::LabelImage,
+    class: u8,
+    at_least: usize,
+) -> (Vec<usize>, (usize, usize, usize, usize)) {
+    let w = labels.width as usize;
+    let pixels: Vec<usize> = (0..labels.data.len())
+        .filter(|&i| labels.data[i] == class)
+        .collect();
+    assert!(
+        pixels.len() > at_least,
+        "class {class} barely visible: {} pixels",
+        pixels.len()
+    );
     let extent = pixels
         .iter()
         .fold((usize::MAX, 0, usize::MAX, 0), |(x0, x1, y0, y1), &i| {
@@ -375,12 +392,7 @@ fn validation_2_relabelling_obj2(
     let mut frame = render(&scene, &q, 15);
     let labels = frame.labels.as_mut().expect("labels");
     let w = labels.width as usize;
-    let (obj2, (lo, hi, _, _)) = pixels_of(&labels.data, 2, w);
-    assert!(
-        obj2.len() > 200,
-        "obj2 barely visible: {} pixels",
-        obj2.len()
-    );
+    let (obj2, (lo, hi, _, _)) = pixels_of(labels, 2, 200);
     for &i in &obj2 {
         if relabel(i % w, (lo, hi)) {
             labels.data[i] = 1;
@@ -489,12 +501,7 @@ fn a_known_speck_inside_an_unknown_object_does_not_cut_it() {
     let mut frame = render(&scene, &q, 17);
     let labels = frame.labels.as_mut().expect("labels");
     let w = labels.width as usize;
-    let (unknown, (x0, x1, y0, y1)) = pixels_of(&labels.data, 7, w);
-    assert!(
-        unknown.len() > 1000,
-        "box barely visible: {} pixels",
-        unknown.len()
-    );
+    let (_, (x0, x1, y0, y1)) = pixels_of(labels, 7, 1000);
     // A strip 6 pixels wide over the box's whole height, a third of the way into its
     // silhouette, labelled obj2.
     let cx = x0 + (x1 - x0) / 3;
@@ -519,14 +526,7 @@ fn a_known_speck_inside_an_unknown_object_does_not_cut_it() {
     );
     // The strip adds obstacles (its cylinder, its own few unknown cells), so not `check`'s
     // one obstacle per object: coverage and no false obstacles.
-    let truth: Vec<TruthItem> = scene
-        .objects
-        .iter()
-        .map(|object| TruthItem {
-            object,
-            visible_pixels: None,
-        })
-        .collect();
+    let truth = truth_items(&scene);
     let s = score_frame(
         &truth,
         &p.obstacles.obstacles,

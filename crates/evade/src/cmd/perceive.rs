@@ -367,13 +367,9 @@ pub struct PerceiveEvalArgs {
     /// What classifies the pixels.
     #[arg(long, value_enum, default_value = "colour")]
     recogniser: EvalRecogniser,
-    /// Segmentation weights for `--recogniser cnn` (default: the shipped ones).
-    #[arg(long)]
-    weights: Option<PathBuf>,
-    /// Boundary refiner for `--recogniser cnn`: a file trained for --weights' network, or
-    /// `none` (default: the shipped refiner with the shipped network, none with --weights).
-    #[arg(long)]
-    refiner: Option<String>,
+    /// The network for `--recogniser cnn`.
+    #[command(flatten)]
+    segmenter: crate::cmd::seg::SegmenterArgs,
     /// Scene giving the robot and the static cell (table, wall): a built-in name or a scene
     /// file.
     #[arg(long, default_value = "seed-cell")]
@@ -422,7 +418,7 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
     let body = cell.robot.body().context("robot body of the scene")?;
     let static_cell = crate::pipeline::static_objects(&cell);
     let segmenter = match a.recogniser {
-        EvalRecogniser::Cnn => Some(crate::cmd::seg::segmenter(&a.weights, &a.refiner)?),
+        EvalRecogniser::Cnn => Some(a.segmenter.segmenter()?),
         _ => None,
     };
     let config = read_config(a.config.as_deref())?;

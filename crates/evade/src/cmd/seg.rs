@@ -185,12 +185,10 @@ pub struct CalibrateRefinerArgs {
     pub out: PathBuf,
 }
 
-/// `evade seg eval`.
-#[derive(Args, Debug)]
-pub struct EvalArgs {
-    /// Frame directories, or directories holding frame directories.
-    #[arg(long, required = true, num_args = 1..)]
-    pub data: Vec<PathBuf>,
+/// The network and its boundary refiner, as `evade seg eval`, `seg predict` and
+/// `perceive-eval` pick them.
+#[derive(Args, Debug, Clone)]
+pub struct SegmenterArgs {
     /// Weights (default: the shipped ones).
     #[arg(long)]
     pub weights: Option<PathBuf>,
@@ -198,6 +196,44 @@ pub struct EvalArgs {
     /// shipped refiner with the shipped network, none with --weights).
     #[arg(long)]
     pub refiner: Option<String>,
+}
+
+impl SegmenterArgs {
+    /// The network of `--weights` with the refiner of `--refiner`.
+    pub fn segmenter(&self) -> Result<Segmenter> {
+        if self.weights.is_none() && self.refiner.is_none() {
+            return Segmenter::embedded().context("the shipped weights");
+        }
+        let network = network(&self.weights)?;
+        match self.refiner.as_deref() {
+            None | Some("none") => Ok(network),
+            Some(path) => {
+                let r = Refiner::load(std::path::Path::new(path))
+                    .with_context(|| format!("--refiner {path}"))?;
+                network
+                    .with_refiner(Some(r))
+                    .with_context(|| format!("--refiner {path}"))
+            }
+        }
+    }
+}
+
+/// The network of `--weights` (default: the shipped one), without a refiner.
+fn network(weights: &Option<PathBuf>) -> Result<Segmenter> {
+    match weights {
+        Some(p) => Segmenter::load(p).with_context(|| format!("--weights {}", p.display())),
+        None => Segmenter::embedded_network().context("the shipped weights"),
+    }
+}
+
+/// `evade seg eval`.
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Frame directories, or directories holding frame directories.
+    #[arg(long, required = true, num_args = 1..)]
+    pub data: Vec<PathBuf>,
+    #[command(flatten)]
+    pub segmenter: SegmenterArgs,
     /// Which part of the seeded 60/20/20 split to evaluate: all, train, val, test.
     #[arg(long, default_value = "all")]
     pub split: String,
@@ -226,13 +262,8 @@ pub struct PredictArgs {
     /// Output PNG of class ids.
     #[arg(long, default_value = "labels.png")]
     pub out: PathBuf,
-    /// Weights (default: the shipped ones).
-    #[arg(long)]
-    pub weights: Option<PathBuf>,
-    /// Boundary refiner: a file trained for --weights' network, or `none` (default: the
-    /// shipped refiner with the shipped network, none with --weights).
-    #[arg(long)]
-    pub refiner: Option<String>,
+    #[command(flatten)]
+    pub segmenter: SegmenterArgs,
     /// From cell scores to pixels: guided (joint bilateral, colour- and depth-guided; or
     /// `guided:σcells,σcolour,σdepth`, e.g. `guided:3,8,0.1`) or bilinear.
     #[arg(long, default_value = "guided")]
@@ -247,25 +278,6 @@ pub fn seg(command: &SegCommand) -> Result<ExitCode> {
         SegCommand::Predict(a) => predict_cmd(a),
         SegCommand::TrainRefine(a) => train_refine_cmd(a),
         SegCommand::CalibrateRefiner(a) => calibrate_refiner_cmd(a),
-    }
-}
-
-/// The network of `--weights` (default: the shipped one) with the refiner of `--refiner`.
-pub(crate) fn segmenter(weights: &Option<PathBuf>, refiner: &Option<String>) -> Result<Segmenter> {
-    let network = match weights {
-        Some(p) => Segmenter::load(p).with_context(|| format!("--weights {}", p.display()))?,
-        None if refiner.is_none() => return Segmenter::embedded().context("the shipped weights"),
-        None => Segmenter::embedded_network().context("the shipped weights")?,
-    };
-    match refiner.as_deref() {
-        None | Some("none") => Ok(network),
-        Some(path) => {
-            let r = Refiner::load(std::path::Path::new(path))
-                .with_context(|| format!("--refiner {path}"))?;
-            network
-                .with_refiner(Some(r))
-                .with_context(|| format!("--refiner {path}"))
-        }
     }
 }
 
@@ -381,7 +393,7 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
         .as_deref()
         .map(|s| parse_dims(s, "--oracle"))
         .transpose()?;
-    let seg = segmenter(&a.weights, &a.refiner)?.with_upsampling(up);
+    let seg = a.segmenter.segmenter()?.with_upsampling(up);
     let frames = train::list_frames(&a.data)?;
     let frames = train::split_frames(&frames, split, a.seed);
     if frames.is_empty() {
@@ -490,7 +502,10 @@ fn upsampling(name: &str) -> Result<Upsampling> {
 }
 
 fn predict_cmd(a: &PredictArgs) -> Result<ExitCode> {
-    let seg = segmenter(&a.weights, &a.refiner)?.with_upsampling(upsampling(&a.upsample)?);
+    let seg = a
+        .segmenter
+        .segmenter()?
+        .with_upsampling(upsampling(&a.upsample)?);
     let rgb = evade_seg::image::read_color(&a.frame_dir)?;
     let depth = frame_depth(&seg, &a.frame_dir, rgb.width, rgb.height)?;
     let labels = seg.predict_rgbd(rgb.width, rgb.height, &rgb.data, depth.as_deref())?;
@@ -522,43 +537,19 @@ fn calibrate_refiner_cmd(a: &CalibrateRefinerArgs) -> Result<ExitCode> {
     let bytes = std::fs::read(&a.refiner).with_context(|| what.clone())?;
     let refiner = Refiner::from_bytes(&bytes, &what)?;
     let mut offsets = refiner.class_offsets().to_vec();
-    let seg = segmenter(&a.weights, &None)?
-        .with_refiner(Some(refiner.clone()))
+    let seg = network(&a.weights)?
+        .with_refiner(Some(refiner))
         .with_context(|| what.clone())?;
-    if class >= offsets.len() {
-        bail!(
-            "--class {}: the refiner has {} classes",
-            a.class,
-            offsets.len()
-        );
-    }
-    // Scores with this class's offset at 0: the sweep adds each candidate offset to them.
-    let zeroed = {
-        let mut o = offsets.clone();
-        o[class] = 0.0;
-        refiner.with_class_offsets(o)?
-    };
     let steps = (a.max_offset * 10.0).round() as usize;
-    let mut sweep = refine::OffsetSweep::new(class, (0..=steps).map(|i| i as f32 * 0.1).collect());
     let frames = train::list_frames(&a.data)?;
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
-    for dir in &frames {
-        bar.inc(1);
-        let img = evade_seg::image::read_labelled(dir)?;
-        let depth = evade_seg::image::read_depth(dir, img.rgb.width, img.rgb.height)?;
-        let (upsampled, probs) = seg.upsampled_probs(&img.rgb, &depth)?;
-        let view = refine::FrameView {
-            width: img.rgb.width,
-            height: img.rgb.height,
-            rgb: &img.rgb.data,
-            depth: &depth,
-            probs: &probs,
-        };
-        let (candidates, scores) = zeroed.scores(&view, &upsampled)?;
-        sweep
-            .add(&img.labels, &upsampled, &candidates, &scores)
-            .with_context(|| dir.display().to_string())?;
-    }
+    let sweep = refine::sweep_offsets(
+        &seg,
+        class,
+        (0..=steps).map(|i| i as f32 * 0.1).collect(),
+        &frames,
+        &bar,
+    )?;
     bar.finish_and_clear();
     let rows: Vec<serde_json::Value> = (0..sweep.offsets.len())
         .map(|j| {
@@ -626,10 +617,7 @@ fn train_refine_cmd(a: &TrainRefineArgs) -> Result<ExitCode> {
     if a.batch == 0 || a.epochs == 0 || a.samples_per_frame == 0 {
         bail!("--batch, --epochs and --samples-per-frame must be at least 1");
     }
-    let network = match &a.weights {
-        Some(p) => Segmenter::load(p).with_context(|| format!("--weights {}", p.display()))?,
-        None => Segmenter::embedded_network().context("the shipped weights")?,
-    };
+    let network = network(&a.weights)?;
     if !network.needs_depth() {
         bail!("the boundary refiner reads depth; this network is colour-only");
     }
