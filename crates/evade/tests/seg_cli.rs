@@ -75,6 +75,8 @@ fn train_fine_tune_eval_predict() {
             ckpt.to_str().unwrap(),
             "--class-weights",
             "uniform",
+            "--class-boost",
+            "obj1=3",
             "--output-stride",
             "2",
         ],
@@ -83,9 +85,13 @@ fn train_fine_tune_eval_predict() {
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let weights = summary["class_weights"].as_array().unwrap();
     assert!(
-        weights.iter().all(|w| w == 0.0 || w == 1.0),
-        "uniform weights: {weights:?}"
+        weights
+            .iter()
+            .enumerate()
+            .all(|(c, w)| w == 0.0 || w == if c == 1 { 3.0 } else { 1.0 }),
+        "uniform weights, obj1's boosted: {weights:?}"
     );
+    assert_eq!(weights[1], 3.0, "the frames hold obj1: {weights:?}");
     assert_eq!(summary["progress"]["epochs_done"], 1, "a fresh run");
 
     for (weights, upsample) in [
@@ -241,7 +247,7 @@ fn train_fine_tune_eval_predict() {
 #[test]
 fn bad_options_exit_2_naming_the_option() {
     let dir = temp("bad");
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 10] = [
         (
             &["seg", "train-refine", "--data", "x", "--hidden", "32"],
             "--hidden 32",
@@ -249,6 +255,18 @@ fn bad_options_exit_2_naming_the_option() {
         (
             &["seg", "train", "--data", "x", "--class-weights", "bogus"],
             "--class-weights",
+        ),
+        (
+            &["seg", "train", "--data", "x", "--class-boost", "obj3=2"],
+            "--class-boost obj3",
+        ),
+        (
+            &["seg", "train", "--data", "x", "--class-boost", "obj2=-1"],
+            "--class-boost obj2=-1",
+        ),
+        (
+            &["seg", "train", "--data", "x", "--class-boost", "obj2"],
+            "CLASS=FACTOR",
         ),
         (
             &["seg", "eval", "--data", "x", "--upsample", "nearest"],

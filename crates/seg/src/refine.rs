@@ -89,7 +89,8 @@ impl RefinerConfig {
     pub const REPORT_KEY: &str = "evade_refine_report";
     /// Metadata key of the per-class score offsets ([`Refiner::class_offsets`]; absent = 0).
     pub const OFFSETS_KEY: &str = "evade_refine_class_offsets";
-    /// Metadata key of the report of the calibration that chose the offsets.
+    /// Metadata key of the reports of the calibrations that chose the offsets: a JSON
+    /// object with one report per calibrated class, by label name.
     pub const CALIBRATION_KEY: &str = "evade_refine_calibration";
 
     /// The shipped refiner's shape.
@@ -1093,27 +1094,50 @@ pub fn sweep_offsets(
 
 /// Writes a copy of the refiner file `bytes` (`what` names it in errors) with `offsets` as
 /// its class offsets (weights and other metadata unchanged), through a temporary file.
+/// `report` (the calibration that chose `class`'s offset) joins the file's calibration
+/// reports under `class`, replacing an earlier one for that class and keeping the others'.
 pub fn save_with_offsets(
     bytes: &[u8],
     what: &str,
     offsets: &[f32],
-    report: &str,
+    class: &str,
+    report: serde_json::Value,
     path: &Path,
 ) -> Result<(), SegError> {
     // Checks the file and the offsets together.
     Refiner::from_bytes(bytes, what)?.with_class_offsets(offsets.to_vec())?;
     let mut metadata = crate::weights::metadata(bytes, what)?;
+    let mut reports = metadata
+        .get(RefinerConfig::CALIBRATION_KEY)
+        .map(|old| calibration_reports(old))
+        .unwrap_or_default();
+    reports.insert(class.to_string(), report);
     metadata.insert(
         RefinerConfig::OFFSETS_KEY.to_string(),
         serde_json::to_string(offsets).map_err(|e| SegError::Internal(e.to_string()))?,
     );
     metadata.insert(
         RefinerConfig::CALIBRATION_KEY.to_string(),
-        report.to_string(),
+        serde_json::to_string(&reports).map_err(|e| SegError::Internal(e.to_string()))?,
     );
     let tensors = crate::weights::parse_tensors(bytes, what)?;
     let out = crate::weights::serialize_tensors(&tensors, &metadata, DType::F16)?;
     crate::image::write_atomically(path, &out)
+}
+
+/// The calibration reports of a file's metadata by class: an object of reports, or (as the
+/// first calibrated files wrote) one report naming its `class`; anything else holds none.
+fn calibration_reports(text: &str) -> serde_json::Map<String, serde_json::Value> {
+    match serde_json::from_str::<serde_json::Value>(text) {
+        Ok(serde_json::Value::Object(map)) => match map.get("class") {
+            Some(serde_json::Value::String(class)) => {
+                let class = class.clone();
+                std::iter::once((class, serde_json::Value::Object(map))).collect()
+            }
+            _ => map,
+        },
+        _ => serde_json::Map::new(),
+    }
 }
 
 /// Writes a trained refiner (`f16`) with its config, network fingerprint and `report`.
@@ -1512,13 +1536,49 @@ mod tests {
             &[0.0; 8]
         );
         let offsets = [0.0, 0.0, 0.0, 1.6, 0.0, 0.0, 0.0, 0.0];
-        save_with_offsets(&bytes, "plain", &offsets, "{}", &shifted).unwrap();
+        let report = |offset: f64| serde_json::json!({"offset": offset});
+        save_with_offsets(&bytes, "plain", &offsets, "base", report(1.6), &shifted).unwrap();
         let loaded = Refiner::load(&shifted).unwrap();
         assert_eq!(loaded.class_offsets(), &offsets);
         assert_eq!(loaded.network(), "test");
-        assert!(save_with_offsets(&bytes, "plain", &[1.0; 3], "{}", &shifted).is_err());
-        assert!(save_with_offsets(&bytes, "plain", &[f32::NAN; 8], "{}", &shifted).is_err());
+        for bad in [&[1.0; 3][..], &[f32::NAN; 8]] {
+            let err = save_with_offsets(&bytes, "plain", bad, "base", report(1.0), &shifted);
+            assert!(err.is_err(), "{bad:?}");
+        }
         assert_eq!(Refiner::load(&shifted).unwrap().class_offsets(), &offsets);
+
+        // A second class's calibration keeps the first one's report; a class calibrated
+        // again replaces its own.
+        let twice = dir.join("r3.safetensors");
+        let shifted_bytes = std::fs::read(&shifted).unwrap();
+        let both = [0.0, 0.0, 0.9, 1.6, 0.0, 0.0, 0.0, 0.0];
+        save_with_offsets(
+            &shifted_bytes,
+            "shifted",
+            &both,
+            "obj2",
+            report(0.9),
+            &twice,
+        )
+        .unwrap();
+        let reports = |path: &Path| {
+            let bytes = std::fs::read(path).unwrap();
+            let meta = crate::weights::metadata(&bytes, "reports").unwrap();
+            calibration_reports(&meta[RefinerConfig::CALIBRATION_KEY])
+        };
+        let got = reports(&twice);
+        assert_eq!(got.len(), 2, "{got:?}");
+        assert_eq!(got["base"], report(1.6));
+        assert_eq!(got["obj2"], report(0.9));
+        assert_eq!(Refiner::load(&twice).unwrap().class_offsets(), &both);
+        let again = std::fs::read(&twice).unwrap();
+        save_with_offsets(&again, "twice", &both, "base", report(1.5), &shifted).unwrap();
+        let got = reports(&shifted);
+        assert_eq!((got.len(), &got["base"]), (2, &report(1.5)));
+        // The first calibrated files' single report is read as that class's.
+        let single = calibration_reports(r#"{"class":"base","offset":1.6}"#);
+        assert_eq!(single.keys().collect::<Vec<_>>(), ["base"]);
+        assert!(calibration_reports("not json").is_empty());
         std::fs::remove_dir_all(&dir).ok();
     }
 

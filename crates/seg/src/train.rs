@@ -9,7 +9,8 @@
 //! `w_c = median_k f_k / f_c`, `f_c` = pixels of class `c` / pixels of the images containing it.
 //! With classes as rare as the robot base (0.1 % of the pixels) those weights make the network
 //! paint the rare classes over their neighbours; [`ClassWeighting::SqrtMedianFrequency`]
-//! (what the shipped weights were fine-tuned with) softens them. [`Trainer::init_from`]
+//! (what the shipped weights were fine-tuned with) softens them, and
+//! [`TrainOptions::class_boost`] scales single classes on top. [`Trainer::init_from`]
 //! starts such a fine-tuning run from a checkpoint's network.
 
 use std::collections::HashMap;
@@ -59,6 +60,11 @@ pub struct TrainOptions {
     /// How the cross-entropy weights the classes.
     #[serde(default)]
     pub class_weights: ClassWeighting,
+    /// Per-class factors on top of `class_weights` (`(class id, factor)`): a class the network
+    /// confuses with a commoner one (the small red cylinder taken for the orange one) can be
+    /// made to count more in the loss without re-weighting the rest.
+    #[serde(default)]
+    pub class_boost: Vec<(usize, f32)>,
 }
 
 /// Class weighting of the training loss.
@@ -115,6 +121,7 @@ impl Default for TrainOptions {
             augment: true,
             crop: None,
             class_weights: ClassWeighting::MedianFrequency,
+            class_boost: Vec::new(),
         }
     }
 }
@@ -124,6 +131,18 @@ impl TrainOptions {
     pub fn lr_at(&self, epoch: usize) -> f64 {
         let drops = epoch.checked_div(self.lr_drop_every).unwrap_or(0);
         self.lr * self.lr_drop_factor.powi(drops as i32)
+    }
+
+    /// The loss's class weights for a training set: `class_weights`, each boosted class's
+    /// weight multiplied by its factor.
+    pub fn loss_weights(&self, samples: &[Sample], classes: usize) -> Vec<f32> {
+        let mut weights = self.class_weights.weights(samples, classes);
+        for &(class, factor) in &self.class_boost {
+            if let Some(w) = weights.get_mut(class) {
+                *w *= factor;
+            }
+        }
+        weights
     }
 }
 
@@ -377,6 +396,15 @@ pub struct Trainer {
 impl Trainer {
     /// A fresh network (Kaiming-normal convolutions, BatchNorm γ = 1, β = 0).
     pub fn new(config: &ModelConfig, options: &TrainOptions) -> Result<Self, SegError> {
+        for &(class, factor) in &options.class_boost {
+            if class >= config.classes || !(factor.is_finite() && factor > 0.0) {
+                return Err(SegError::BadInput(format!(
+                    "class boost {class}={factor}: expected a class id below {} and a \
+                     positive factor",
+                    config.classes
+                )));
+            }
+        }
         let varmap = VarMap::new();
         let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
         let model = DeepLabV3Plus::new(config, vb)?;
@@ -814,9 +842,13 @@ pub fn run(job: &TrainRun) -> Result<TrainSummary, SegError> {
     );
     let train = load_samples(&parts[0], &config)?;
     let val = load_samples(&parts[1], &config)?;
-    let weighting = trainer.options().class_weights;
-    let class_weights = weighting.weights(&train, config.classes);
-    tracing::info!(?weighting, ?class_weights, "class weights");
+    let class_weights = trainer.options().loss_weights(&train, config.classes);
+    tracing::info!(
+        weighting = ?trainer.options().class_weights,
+        boost = ?trainer.options().class_boost,
+        ?class_weights,
+        "class weights"
+    );
     let total = trainer.options().epochs;
     let bar = if job.progress_bar {
         let per_epoch = train.len().div_ceil(trainer.options().batch.max(2));
@@ -884,6 +916,19 @@ mod tests {
         }
     }
 
+    /// A three-class network small enough to build in a unit test.
+    fn tiny_config() -> ModelConfig {
+        ModelConfig {
+            classes: 3,
+            width: 0.0625,
+            input_width: 32,
+            input_height: 32,
+            atrous_rates: [1, 2, 3],
+            depth: false,
+            output_stride: 4,
+        }
+    }
+
     #[test]
     fn median_frequency_weights_balance_classes() {
         // Class 0: 6 of 8 pixels in both images; class 1: 2 of 8 in image a; class 2: 2 of 8 in b.
@@ -932,16 +977,37 @@ mod tests {
     }
 
     #[test]
-    fn init_from_takes_the_network_but_not_the_run() {
-        let config = ModelConfig {
-            classes: 3,
-            width: 0.0625,
-            input_width: 32,
-            input_height: 32,
-            atrous_rates: [1, 2, 3],
-            depth: false,
-            output_stride: 4,
+    fn a_class_boost_multiplies_one_class_weight() {
+        let a = sample(vec![0, 0, 0, 0, 0, 0, 1, 2]);
+        let plain = TrainOptions {
+            class_weights: ClassWeighting::SqrtMedianFrequency,
+            ..TrainOptions::default()
         };
+        let boosted = TrainOptions {
+            class_boost: vec![(2, 2.5)],
+            ..plain.clone()
+        };
+        let w = plain.loss_weights(std::slice::from_ref(&a), 3);
+        let b = boosted.loss_weights(std::slice::from_ref(&a), 3);
+        assert_eq!((b[0], b[1]), (w[0], w[1]));
+        assert!((b[2] - 2.5 * w[2]).abs() < 1e-6, "{w:?} {b:?}");
+        let config = tiny_config();
+        for bad in [vec![(3, 2.0)], vec![(1, 0.0)], vec![(1, f32::NAN)]] {
+            let options = TrainOptions {
+                class_boost: bad,
+                ..TrainOptions::default()
+            };
+            let err = Trainer::new(&config, &options).err().map(|e| e.to_string());
+            assert!(
+                err.is_some_and(|e| e.contains("class boost")),
+                "{options:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn init_from_takes_the_network_but_not_the_run() {
+        let config = tiny_config();
         let shape = |input: (usize, usize), depth: bool, output_stride: usize| InitShape {
             input,
             depth,

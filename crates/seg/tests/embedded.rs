@@ -79,10 +79,17 @@ fn the_shipped_refiner_fits_the_shipped_network_only() {
         seg.network_fingerprint(),
         "trained for the shipped network"
     );
-    // Calibrated for the base's recall (`evade seg calibrate-refiner`), no other class moved.
+    // Calibrated for the recall of the base and of obj2 (`evade seg calibrate-refiner`), no
+    // other class moved.
     let offsets = refiner.class_offsets();
-    assert!(offsets[3] > 0.0, "{offsets:?}");
-    assert!(offsets.iter().enumerate().all(|(c, &o)| c == 3 || o == 0.0));
+    assert!(offsets[2] > 0.0 && offsets[3] > 0.0, "{offsets:?}");
+    assert!(
+        offsets
+            .iter()
+            .enumerate()
+            .all(|(c, &o)| matches!(c, 2 | 3) || o == 0.0),
+        "{offsets:?}"
+    );
     // The same network stored as another file (another fingerprint) refuses it.
     let file = evade_seg::weights::parse(evade_seg::segmenter::EMBEDDED_WEIGHTS, "shipped")
         .expect("shipped weights parse");

@@ -99,6 +99,10 @@ pub struct TrainArgs {
     /// root) or uniform.
     #[arg(long, default_value = "median")]
     pub class_weights: String,
+    /// Multiply one class's loss weight by a factor, `CLASS=FACTOR` with a label name (e.g.
+    /// `obj2=2`); repeatable.
+    #[arg(long = "class-boost", value_name = "CLASS=FACTOR")]
+    pub class_boost: Vec<String>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -355,6 +359,11 @@ fn train_cmd(a: &TrainArgs) -> Result<ExitCode> {
                 a.class_weights
             )
         })?,
+        class_boost: a
+            .class_boost
+            .iter()
+            .map(|b| parse_class_boost(b))
+            .collect::<Result<_>>()?,
     };
     let checkpoint = a.checkpoint.clone().unwrap_or_else(|| {
         let stem = a.out.file_stem().map(|s| s.to_string_lossy().into_owned());
@@ -513,17 +522,35 @@ fn predict_cmd(a: &PredictArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn calibrate_refiner_cmd(a: &CalibrateRefinerArgs) -> Result<ExitCode> {
-    let class = evade_camera::labels::CLASS_NAMES
+/// `CLASS=FACTOR` of `--class-boost`.
+fn parse_class_boost(s: &str) -> Result<(usize, f32)> {
+    let (name, factor) = s
+        .split_once('=')
+        .with_context(|| format!("--class-boost {s}: expected CLASS=FACTOR, e.g. obj2=2"))?;
+    let class = class_by_name(name, "--class-boost")?;
+    let factor: f32 = factor
+        .parse()
+        .ok()
+        .filter(|f: &f32| f.is_finite() && *f > 0.0)
+        .with_context(|| format!("--class-boost {s}: the factor must be a positive number"))?;
+    Ok((class, factor))
+}
+
+/// The class id of a label name (`base`, `obj2`, …) given to `flag`.
+fn class_by_name(name: &str, flag: &str) -> Result<usize> {
+    evade_camera::labels::CLASS_NAMES
         .iter()
-        .position(|n| *n == a.class)
+        .position(|n| *n == name)
         .with_context(|| {
             format!(
-                "--class {}: expected one of {}",
-                a.class,
+                "{flag} {name}: expected one of {}",
                 evade_camera::labels::CLASS_NAMES.join(", ")
             )
-        })?;
+        })
+}
+
+fn calibrate_refiner_cmd(a: &CalibrateRefinerArgs) -> Result<ExitCode> {
+    let class = class_by_name(&a.class, "--class")?;
     if !(a.min_recall > 0.0 && a.min_recall <= 1.0) {
         bail!("--min-recall {}: expected a number in (0, 1]", a.min_recall);
     }
@@ -583,7 +610,7 @@ fn calibrate_refiner_cmd(a: &CalibrateRefinerArgs) -> Result<ExitCode> {
         "chosen": rows[j],
         "at_zero": rows[0],
     });
-    refine::save_with_offsets(&bytes, &what, &offsets, &report.to_string(), &a.out)
+    refine::save_with_offsets(&bytes, &what, &offsets, &a.class, report.clone(), &a.out)
         .with_context(|| format!("writing {}", a.out.display()))?;
     println!(
         "{}",
