@@ -126,6 +126,31 @@ pub fn fit_circle_geometric(pts: &[DVec2], init: Circle, radius: Option<f64>) ->
     }
 }
 
+/// The standard deviation of a free circle fit's radius from its points: the radius entry
+/// of `rms² (JᵀJ)⁻¹` at the solution (independent radial noise; `None` when singular).
+pub fn radius_sigma(pts: &[DVec2], circle: &Circle) -> Option<f64> {
+    let mut a = [[0.0f64; 3]; 3];
+    for p in pts {
+        let d = p.distance(circle.center).max(1e-9);
+        let j = [
+            -(p.x - circle.center.x) / d,
+            -(p.y - circle.center.y) / d,
+            -1.0,
+        ];
+        for (row, jr) in a.iter_mut().zip(j) {
+            for (cell, jc) in row.iter_mut().zip(j) {
+                *cell += jr * jc;
+            }
+        }
+    }
+    let m = glam::DMat3::from_cols_array_2d(&a);
+    if m.determinant().abs() < 1e-18 {
+        return None;
+    }
+    let var = m.inverse().z_axis.z * circle.rms * circle.rms;
+    (var.is_finite() && var >= 0.0).then(|| var.sqrt())
+}
+
 fn solve2(a: [[f64; 2]; 2], b: [f64; 2]) -> Option<[f64; 2]> {
     let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
     if det.abs() < 1e-18 {
@@ -198,6 +223,11 @@ pub struct CylinderFit {
 ///    this rule took the known cylinders within 1 cm from 335 to 351 of 354), but the
 ///    visible arc keeps its curvature;
 /// 3. the width when the arc fit agrees within 1.5 cm, then the arc fit over at least 60°.
+///
+/// A free arc fit's radius (2. and the arc fit of 3.) is weighed against `radius_prior` by
+/// their spreads ([`radius_sigma`], scaled by [`FREE_SIGMA_SCALE`], against the prior's ±25 %
+/// taken as uniform): over a 110° arc with a millimetre-scale spread the prior pulls a
+/// small cylinder's radius most of the way back; over 160° the data stand.
 ///
 /// `radius_prior` (the known radius) bounds the estimate to ±25 % (a wide-arc estimate up to
 /// ±40 % off is held at the bound: the data say "smaller" or "larger", which the bound is
@@ -274,14 +304,20 @@ pub fn fit_upright_cylinder(
         Some(p) if (r - p).abs() <= 0.4 * p => Some(r.clamp(0.75 * p, 1.25 * p)),
         Some(_) => None,
     };
+    // The free fit's radius, weighed against the prior by their spreads.
+    let measured = |f: &Circle| {
+        let sigma = radius_sigma(&side, f).map(|s| FREE_SIGMA_SCALE * s);
+        with_prior(f.radius, sigma, radius_prior)
+    };
     let wide = free
         .filter(|_| free_arc >= WIDE_ARC.to_radians())
-        .and_then(|f| clamped(f.radius));
+        .filter(|f| clamped(f.radius).is_some())
+        .and_then(|f| clamped(measured(&f)));
     let radius = match (free, wide) {
         (Some(f), _) if (f.radius - r_width).abs() <= WIDTH_AGREES && plausible(r_width) => r_width,
         (_, Some(r)) => r,
         (Some(f), _) if (f.radius - r_width).abs() <= 0.015 && plausible(r_width) => r_width,
-        (Some(f), _) if free_arc >= NARROW_ARC.to_radians() && plausible(f.radius) => f.radius,
+        (Some(f), _) if free_arc >= NARROW_ARC.to_radians() && plausible(f.radius) => measured(&f),
         _ => match radius_prior {
             Some(p) => p,
             None if r_width > 0.0 => r_width,
@@ -293,6 +329,18 @@ pub fn fit_upright_cylinder(
         radius,
         rms: 0.0,
     };
+    tracing::debug!(
+        radius,
+        r_width,
+        free_radius = free.map(|f| f.radius),
+        free_sigma = free.and_then(|f| radius_sigma(&side, &f)),
+        cx = free.map(|f| f.center.x),
+        cy = free.map(|f| f.center.y),
+        n = side.len(),
+        free_arc_deg = free_arc.to_degrees(),
+        prior = radius_prior,
+        "cylinder radius"
+    );
     let chosen = fit_circle_geometric(&side, init, Some(radius));
     Some(CylinderFit {
         center: DVec3::new(chosen.center.x, chosen.center.y, 0.5 * (top + bottom)),
@@ -314,6 +362,29 @@ const WIDE_ARC: f64 = 100.0;
 /// Else the width's radius within 1.5 cm of the free fit's, else the free fit's over this
 /// arc, degrees, else the prior.
 const NARROW_ARC: f64 = 60.0;
+
+/// How much wider a free arc fit's radius spreads about the truth than its formal
+/// [`radius_sigma`] says (neighbouring pixels' depth errors are not independent, and an arc's
+/// edge pixels pull inwards): the median of |error| / σ over the free fits of 100° or more on
+/// 450 tuning layouts (seeds 4, 6 and 8, true labels) was 1.34, which a normal spread gives
+/// at 2.0 σ.
+const FREE_SIGMA_SCALE: f64 = 2.0;
+
+/// A measured radius `r` of standard deviation `sigma` combined with a known radius `prior`
+/// taken as uniform over its ±25 % (standard deviation 0.5 p / √12), by inverse variances:
+/// a well-measured radius (a wide arc, σ under a millimetre) stays itself, a poorly measured
+/// one moves towards the prior. Without a prior or a sigma, `r`.
+fn with_prior(r: f64, sigma: Option<f64>, prior: Option<f64>) -> f64 {
+    let (Some(s), Some(p)) = (sigma, prior) else {
+        return r;
+    };
+    let sp = 0.5 * p / 12f64.sqrt();
+    if s <= 0.0 {
+        return r;
+    }
+    let (wr, wp) = (1.0 / (s * s), 1.0 / (sp * sp));
+    (r * wr + p * wp) / (wr + wp)
+}
 
 /// Most side points the circle fits of [`fit_upright_cylinder`] use.
 const MAX_CIRCLE_POINTS: usize = 1500;
@@ -470,6 +541,47 @@ mod tests {
         // The pixel-average baseline is biased towards the camera by about 2r/π.
         let mean = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
         assert!((mean.truncate() - c.truncate()).length() > 0.5 * r);
+    }
+
+    /// A free fit's radius spread grows with the noise and shrinks with the arc's points.
+    #[test]
+    fn radius_sigma_follows_the_noise() {
+        let arc = |noise: f64, n: usize| {
+            let mut rng = StdRng::seed_from_u64(3);
+            let nd = Normal::new(0.0, noise).unwrap();
+            let pts: Vec<DVec2> = (0..n)
+                .map(|i| {
+                    let a = 2.0 * (i as f64 / n as f64) - 1.0; // ±1 rad: a 115° arc
+                    DVec2::new(a.cos(), a.sin()) * (0.04 + nd.sample(&mut rng))
+                })
+                .collect();
+            let init = Circle {
+                center: DVec2::ZERO,
+                radius: 0.04,
+                rms: 0.0,
+            };
+            let fit = fit_circle_geometric(&pts, init, None);
+            radius_sigma(&pts, &fit).unwrap()
+        };
+        let (quiet, noisy, fewer) = (arc(0.0005, 400), arc(0.002, 400), arc(0.002, 100));
+        assert!(quiet < 0.25 * noisy, "{quiet} {noisy}");
+        assert!(fewer > 1.3 * noisy, "{noisy} {fewer}");
+        // A few times the noise over √n on this arc, well under a centimetre.
+        assert!(noisy > 0.002 / 20.0 && noisy < 0.003, "{noisy}");
+    }
+
+    /// A radius measured well keeps itself, a radius measured poorly falls back towards the
+    /// prior; with the prior's own spread (0.5 p / √12) they meet half way.
+    #[test]
+    fn a_measured_radius_is_weighed_against_the_prior_by_its_spread() {
+        let p = 0.04;
+        let sp = 0.5 * p / 12f64.sqrt();
+        assert!((with_prior(0.046, Some(0.0002), Some(p)) - 0.046).abs() < 0.0001);
+        assert!((with_prior(0.046, Some(0.1), Some(p)) - p).abs() < 0.0001);
+        assert!((with_prior(0.046, Some(sp), Some(p)) - 0.043).abs() < 1e-9);
+        assert_eq!(with_prior(0.046, None, Some(p)), 0.046);
+        assert_eq!(with_prior(0.046, Some(0.001), None), 0.046);
+        assert_eq!(with_prior(0.046, Some(0.0), Some(p)), 0.046);
     }
 
     /// Something in front hides one side: the visible silhouette is narrower than the
