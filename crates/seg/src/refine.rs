@@ -98,7 +98,7 @@ impl RefinerConfig {
         Self {
             classes,
             hidden: [32, 32],
-            step: 4,
+            step: 8,
             radius: 6,
             probs_side: 3,
         }

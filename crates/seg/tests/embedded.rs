@@ -79,10 +79,10 @@ fn the_shipped_refiner_fits_the_shipped_network_only() {
         seg.network_fingerprint(),
         "trained for the shipped network"
     );
-    // Calibrated for the recall of the base and of obj2 (`evade seg calibrate-refiner`), no
-    // other class moved.
+    // Calibrated for the recall of the base and of obj2 (`evade seg calibrate-refiner`; obj2
+    // reached it at offset 0), no other class moved.
     let offsets = refiner.class_offsets();
-    assert!(offsets[2] > 0.0 && offsets[3] > 0.0, "{offsets:?}");
+    assert!(offsets[3] > 0.0, "{offsets:?}");
     assert!(
         offsets
             .iter()
