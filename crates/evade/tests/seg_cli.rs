@@ -247,54 +247,33 @@ fn train_fine_tune_eval_predict() {
 #[test]
 fn bad_options_exit_2_naming_the_option() {
     let dir = temp("bad");
-    let cases: [(&[&str], &str); 10] = [
+    // Arguments after `seg`, split at spaces, and what the error must name.
+    let cases = [
+        ("train-refine --data x --hidden 32", "--hidden 32"),
+        ("train --data x --class-weights bogus", "--class-weights"),
+        ("train --data x --class-boost obj3=2", "--class-boost obj3"),
         (
-            &["seg", "train-refine", "--data", "x", "--hidden", "32"],
-            "--hidden 32",
-        ),
-        (
-            &["seg", "train", "--data", "x", "--class-weights", "bogus"],
-            "--class-weights",
-        ),
-        (
-            &["seg", "train", "--data", "x", "--class-boost", "obj3=2"],
-            "--class-boost obj3",
-        ),
-        (
-            &["seg", "train", "--data", "x", "--class-boost", "obj2=-1"],
+            "train --data x --class-boost obj2=-1",
             "--class-boost obj2=-1",
         ),
+        ("train --data x --class-boost obj2", "CLASS=FACTOR"),
+        ("eval --data x --upsample nearest", "--upsample"),
         (
-            &["seg", "train", "--data", "x", "--class-boost", "obj2"],
-            "CLASS=FACTOR",
-        ),
-        (
-            &["seg", "eval", "--data", "x", "--upsample", "nearest"],
-            "--upsample",
-        ),
-        (
-            &["seg", "eval", "--data", "x", "--upsample", "guided:3,x,1"],
+            "eval --data x --upsample guided:3,x,1",
             "--upsample guided:3,x,1",
         ),
         (
-            &["seg", "eval", "--data", "x", "--upsample", "guided:3,8"],
+            "eval --data x --upsample guided:3,8",
             "three positive numbers",
         ),
-        (
-            &["seg", "train", "--data", "x", "--output-stride", "8"],
-            "--output-stride 8",
-        ),
-        (
-            &[
-                "seg", "train", "--data", "x", "--init", "a", "--resume", "b",
-            ],
-            "--resume",
-        ),
+        ("train --data x --output-stride 8", "--output-stride 8"),
+        ("train --data x --init a --resume b", "--resume"),
     ];
     for (args, needle) in cases {
         let out = evade()
             .current_dir(std::env::temp_dir())
-            .args(args)
+            .arg("seg")
+            .args(args.split(' '))
             .output()
             .unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");

@@ -91,17 +91,12 @@ pub fn fit_circle_geometric(pts: &[DVec2], init: Circle, radius: Option<f64>) ->
     for _ in 0..30 {
         let res: Vec<f64> = pts.iter().map(|p| p.distance(c) - r).collect();
         let w = huber_weights(&res, 0.002);
-        // Normal equations J^T W J dx = -J^T W res, J row = [-(p-c)/d, -1].
+        // Normal equations J^T W J dx = -J^T W res.
         let mut a = [[0.0f64; 3]; 3];
         let mut b = [0.0f64; 3];
         for ((p, &ri), &wi) in pts.iter().zip(&res).zip(&w) {
-            let d = p.distance(c).max(1e-9);
-            let j = [-(p.x - c.x) / d, -(p.y - c.y) / d, -1.0];
-            for (row, jr) in a.iter_mut().zip(j) {
-                for (cell, jc) in row.iter_mut().zip(j) {
-                    *cell += wi * jr * jc;
-                }
-            }
+            let j = radial_jacobian(*p, c);
+            add_outer(&mut a, j, wi);
             for (bk, jk) in b.iter_mut().zip(j) {
                 *bk -= wi * jk * ri;
             }
@@ -131,17 +126,7 @@ pub fn fit_circle_geometric(pts: &[DVec2], init: Circle, radius: Option<f64>) ->
 pub fn radius_sigma(pts: &[DVec2], circle: &Circle) -> Option<f64> {
     let mut a = [[0.0f64; 3]; 3];
     for p in pts {
-        let d = p.distance(circle.center).max(1e-9);
-        let j = [
-            -(p.x - circle.center.x) / d,
-            -(p.y - circle.center.y) / d,
-            -1.0,
-        ];
-        for (row, jr) in a.iter_mut().zip(j) {
-            for (cell, jc) in row.iter_mut().zip(j) {
-                *cell += jr * jc;
-            }
-        }
+        add_outer(&mut a, radial_jacobian(*p, circle.center), 1.0);
     }
     let m = glam::DMat3::from_cols_array_2d(&a);
     if m.determinant().abs() < 1e-18 {
@@ -149,6 +134,24 @@ pub fn radius_sigma(pts: &[DVec2], circle: &Circle) -> Option<f64> {
     }
     let var = m.inverse().z_axis.z * circle.rms * circle.rms;
     (var.is_finite() && var >= 0.0).then(|| var.sqrt())
+}
+
+/// The row of the radial residual `|p − c| − r`'s Jacobian in `(cx, cy, r)`:
+/// `[−(p − c)/|p − c|, −1]`.
+#[inline]
+fn radial_jacobian(p: DVec2, c: DVec2) -> [f64; 3] {
+    let d = p.distance(c).max(1e-9);
+    [-(p.x - c.x) / d, -(p.y - c.y) / d, -1.0]
+}
+
+/// Adds `w · j jᵀ` to `a`.
+#[inline]
+fn add_outer(a: &mut [[f64; 3]; 3], j: [f64; 3], w: f64) {
+    for (row, jr) in a.iter_mut().zip(j) {
+        for (cell, jc) in row.iter_mut().zip(j) {
+            *cell += w * jr * jc;
+        }
+    }
 }
 
 fn solve2(a: [[f64; 2]; 2], b: [f64; 2]) -> Option<[f64; 2]> {
@@ -309,21 +312,24 @@ pub fn fit_upright_cylinder(
         let sigma = radius_sigma(&side, f).map(|s| FREE_SIGMA_SCALE * s);
         with_prior(f.radius, sigma, radius_prior)
     };
-    let wide = free
-        .filter(|_| free_arc >= WIDE_ARC.to_radians())
-        .filter(|f| clamped(f.radius).is_some())
-        .and_then(|f| clamped(measured(&f)));
-    let radius = match (free, wide) {
-        (Some(f), _) if (f.radius - r_width).abs() <= WIDTH_AGREES && plausible(r_width) => r_width,
-        (_, Some(r)) => r,
-        (Some(f), _) if (f.radius - r_width).abs() <= 0.015 && plausible(r_width) => r_width,
-        (Some(f), _) if free_arc >= NARROW_ARC.to_radians() && plausible(f.radius) => measured(&f),
-        _ => match radius_prior {
-            Some(p) => p,
-            None if r_width > 0.0 => r_width,
-            None => return None,
-        },
+    // The rules in order, each tried only when the ones before did not decide (the spread
+    // of a free fit costs a pass over its points).
+    let width_within = |tol: f64| {
+        free.filter(|f| (f.radius - r_width).abs() <= tol && plausible(r_width))
+            .map(|_| r_width)
     };
+    let radius = width_within(WIDTH_AGREES)
+        .or_else(|| {
+            free.filter(|f| free_arc >= WIDE_ARC.to_radians() && clamped(f.radius).is_some())
+                .and_then(|f| clamped(measured(&f)))
+        })
+        .or_else(|| width_within(0.015))
+        .or_else(|| {
+            free.filter(|f| free_arc >= NARROW_ARC.to_radians() && plausible(f.radius))
+                .map(|f| measured(&f))
+        })
+        .or(radius_prior)
+        .or((r_width > 0.0).then_some(r_width))?;
     let init = Circle {
         center: mean + away * (radius * 2.0 / std::f64::consts::PI),
         radius,

@@ -598,7 +598,10 @@ pub fn perceive(
             Space::Open
         }
     };
-    let members = cluster_members(&cloud, &candidates, &grid, &clusters, cfg.voxel_size);
+    // The highest point of each cell (`top`): a cell's average lies below the object's top
+    // edge, and the shadow of a thin object's top, cast from there, would pass under the top
+    // of its hidden back (a 4 cm box seen almost edge-on was 87 % covered).
+    let (members, top) = cluster_members(&cloud, &candidates, &grid, &clusters, cfg.voxel_size);
     // Where each cluster may go on unseen behind something in front of it.
     let occlusion = OcclusionParams {
         viewpoint: vp,
@@ -615,20 +618,6 @@ pub fn perceive(
         |p| !structure.is_static(p),
         |q| space(q) == Space::Open,
     );
-    // The highest point of each cell: a cell's average lies below the object's top edge,
-    // and the shadow of a thin object's top, cast from there, would pass under the top of
-    // its hidden back (a 4 cm box seen almost edge-on was 87 % covered).
-    let inv = 1.0 / cfg.voxel_size as f32;
-    let mut top: Vec<Option<Vec3>> = vec![None; grid.len()];
-    for &(i, _) in &members {
-        let p = cloud.points[i as usize];
-        if let Some(g) = key_of(p, inv).and_then(|k| grid.map.get(k)) {
-            let t = &mut top[g as usize];
-            if t.is_none_or(|t| p.z > t.z) {
-                *t = Some(p);
-            }
-        }
-    }
     for (c, hidden) in clusters.iter().zip(hidden) {
         let mut surface: Vec<Vec3> = c.iter().map(|&i| grid.points[i]).collect();
         let points: usize = c.iter().map(|&i| grid.counts[i] as usize).sum();
@@ -697,32 +686,40 @@ pub fn perceive(
     })
 }
 
-/// The candidate pixels that belong to an unknown cluster, as `(pixel, cluster index)`.
+/// The candidate pixels that belong to an unknown cluster, as `(pixel, cluster index)`, and
+/// the highest of those pixels' points in each cell of `grid` (the first of equal heights;
+/// `None` for a cell outside the clusters).
 fn cluster_members(
     cloud: &OrganisedCloud,
     candidates: &[u32],
     grid: &crate::voxel::VoxelCloud,
     clusters: &[Vec<usize>],
     voxel_size: f64,
-) -> Vec<(u32, u32)> {
+) -> (Vec<(u32, u32)>, Vec<Option<Vec3>>) {
+    let mut top: Vec<Option<Vec3>> = vec![None; grid.len()];
     if clusters.is_empty() {
-        return Vec::new();
+        return (Vec::new(), top);
     }
-    let mut cell_cluster =
-        crate::voxel::CellMap::with_capacity(clusters.iter().map(Vec::len).sum());
+    let mut cluster_of = vec![None; grid.len()];
     for (ci, c) in clusters.iter().enumerate() {
         for &g in c {
-            cell_cluster.get_or_insert(grid.keys[g], ci as u32);
+            cluster_of[g] = Some(ci as u32);
         }
     }
     let inv = 1.0 / voxel_size as f32;
-    candidates
+    let members = candidates
         .iter()
         .filter_map(|&i| {
-            let k = key_of(cloud.points[i as usize], inv)?;
-            cell_cluster.get(k).map(|c| (i, c))
+            let p = cloud.points[i as usize];
+            let g = grid.map.get(key_of(p, inv)?)? as usize;
+            let c = cluster_of[g]?;
+            if top[g].is_none_or(|t| p.z > t.z) {
+                top[g] = Some(p);
+            }
+            Some((i, c))
         })
-        .collect()
+        .collect();
+    (members, top)
 }
 
 /// Label-free segmentation: each pixel gets the class of the first known object whose colour
