@@ -8,10 +8,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use evade_camera::Frame;
+use evade_camera::labels::{BACKGROUND, TABLE, WALL};
 use evade_geometry::{CollisionWorld, Object, RobotBody, Scene};
 use evade_kinematics::{Arm, Joints};
 use evade_planner::{Goal, JointSpace, Plan, PlannerConfig, TimeParameterization, Trajectory};
 use evade_seg::Segmenter;
+use evade_seg::size::{Focal, SizeCheck, SizeDecision, SizedClass};
 use evade_ur::execute::{ExecuteOptions, ExecutionReport, Method, RobotLink, ValidatedTrajectory};
 use evade_vision::{ObstacleSet, PerceptionConfig, StageTimings};
 use serde::{Deserialize, Serialize};
@@ -72,7 +74,55 @@ pub fn static_objects(cell: &Scene) -> Vec<Object> {
         .collect()
 }
 
-/// Perceives a frame taken with the robot at `joints` (for the self-filter).
+/// The segmenter's size check for the known objects of a perception configuration: every
+/// known object with a known radius and height, standing on the table, in front of the wall
+/// and the background.
+pub fn size_check(config: &PerceptionConfig) -> SizeCheck {
+    let classes = config
+        .known
+        .iter()
+        .filter_map(|k| {
+            Some(SizedClass {
+                class: k.class_id,
+                width: 2.0 * k.radius?,
+                height: k.height?,
+            })
+        })
+        .collect();
+    SizeCheck::new(classes, Some(TABLE), vec![BACKGROUND, WALL])
+}
+
+/// The class of every pixel of a frame: the network (with its refiner), then, with depth
+/// registered to the colour image, the size check (`check`, with the camera's focal lengths);
+/// with what the check re-labelled.
+pub fn segment(
+    seg: &Segmenter,
+    check: Option<(&SizeCheck, Focal)>,
+    (width, height): (usize, usize),
+    rgb: &[u8],
+    depth: Option<&[f32]>,
+) -> Result<(Vec<u8>, Vec<SizeDecision>)> {
+    let network_depth = depth.filter(|_| seg.needs_depth());
+    if seg.needs_depth() && network_depth.is_none() {
+        bail!(
+            "the segmentation network reads depth registered to the colour image; none was given"
+        );
+    }
+    let mut labels = seg
+        .predict_rgbd(width, height, rgb, network_depth)
+        .context("segmentation")?;
+    let decisions = match (check, depth) {
+        (Some((check, focal)), Some(depth)) => check
+            .apply(width, height, depth, focal, &mut labels)
+            .context("segmentation size check")?,
+        _ => Vec::new(),
+    };
+    Ok((labels, decisions))
+}
+
+/// Perceives a frame taken with the robot at `joints` (for the self-filter): the segmenter's
+/// labels (with the size check) or, without a segmenter, the label-free recogniser, then the
+/// geometric stages.
 pub fn perceive(
     frame: &Frame,
     joints: &Joints,
@@ -81,29 +131,53 @@ pub fn perceive(
     segmenter: Option<&Segmenter>,
     base_config: &PerceptionConfig,
 ) -> Result<Perceived> {
+    perceive_with(
+        frame,
+        joints,
+        body,
+        static_cell,
+        segmenter,
+        true,
+        base_config,
+    )
+}
+
+/// As [`perceive`], with the segmenter's size check on or off (`size_check`).
+pub fn perceive_with(
+    frame: &Frame,
+    joints: &Joints,
+    body: &RobotBody,
+    static_cell: &[Object],
+    segmenter: Option<&Segmenter>,
+    size_check: bool,
+    base_config: &PerceptionConfig,
+) -> Result<Perceived> {
     let t0 = Instant::now();
     let (labels, segmentation_s) = match segmenter {
         Some(seg) => {
             let t = Instant::now();
-            let depth = if seg.needs_depth() {
-                if frame.camera.depth_sensor.is_some() {
-                    anyhow::bail!(
-                        "the segmentation network reads depth registered to the colour image; \
-                         this frame's depth is on a separate sensor's grid"
-                    );
-                }
-                Some(frame.depth.to_metres())
-            } else {
-                None
+            // Depth on the colour grid: the network's input (a depth network) and the size
+            // check's.
+            let depth = match frame.camera.depth_sensor {
+                None => Some(frame.depth.to_metres()),
+                Some(_) if seg.needs_depth() => bail!(
+                    "the segmentation network reads depth registered to the colour image; \
+                     this frame's depth is on a separate sensor's grid"
+                ),
+                Some(_) => None,
             };
-            let labels = seg
-                .predict_rgbd(
-                    frame.camera.width as usize,
-                    frame.camera.height as usize,
-                    &frame.color.data,
-                    depth.as_deref(),
-                )
-                .context("segmentation")?;
+            let focal = Focal {
+                fx: frame.camera.fx,
+                fy: frame.camera.fy,
+            };
+            let check = size_check.then(|| self::size_check(base_config));
+            let (labels, _) = segment(
+                seg,
+                check.as_ref().map(|c| (c, focal)),
+                (frame.camera.width as usize, frame.camera.height as usize),
+                &frame.color.data,
+                depth.as_deref(),
+            )?;
             (Some(labels), t.elapsed().as_secs_f64())
         }
         None => (None, 0.0),
@@ -328,4 +402,16 @@ pub fn path_length(waypoints: &[Joints]) -> f64 {
         .windows(2)
         .map(|w| evade_kinematics::joint_distance(&w[0], &w[1]))
         .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The perception config's default known objects are the seed's, so the segmenter's size
+    /// check built from them is the seed cell's.
+    #[test]
+    fn the_default_size_check_is_the_seed_cells() {
+        assert_eq!(size_check(&PerceptionConfig::default()), SizeCheck::seed());
+    }
 }

@@ -241,6 +241,41 @@ fn train_fine_tune_eval_predict() {
     let (w, h, ids) = evade_seg::image::decode_labels_png(&bytes).unwrap();
     assert_eq!((w, h), (960, 540));
     assert!(ids.iter().all(|&l| l < 8));
+
+    // The size check reads the focal length from `camera.json` (and the depth): without
+    // one, predict says so and writes nothing; with `--no-size-check` a colour-only network
+    // predicts from `color.png` alone.
+    let bare = dir.join("bare");
+    std::fs::create_dir_all(&bare).unwrap();
+    std::fs::copy(
+        data.join("frame_000000").join("color.png"),
+        bare.join("color.png"),
+    )
+    .unwrap();
+    let predict_bare = |extra: &[&str], out: &Path| {
+        evade()
+            .args(["seg", "predict"])
+            .arg(&bare)
+            .arg("--weights")
+            .arg(&rgb)
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let unwritten = dir.join("bare-labels.png");
+    let out = predict_bare(&[], &unwritten);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("camera.json") && err.contains("--no-size-check"),
+        "{err}"
+    );
+    assert!(!unwritten.exists());
+    let unchecked = dir.join("unchecked.png");
+    ok(&predict_bare(&["--no-size-check"], &unchecked));
+    assert!(unchecked.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

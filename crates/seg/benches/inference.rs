@@ -2,10 +2,40 @@
 //! on the project's 2-core machine): on the simulated test frame with and without the
 //! boundary refiner (their difference is the refiner's cost), on a synthetic frame with edges
 //! everywhere (the upsampling's and the refiner's worst case), and at the network's internal
-//! resolution.
+//! resolution; and the size check on a frame of eight cylinders' worth of obj1/obj2 pixels.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use evade_seg::Segmenter;
+use evade_seg::size::{Focal, SizeCheck};
+
+/// A 960×540 frame (wall at 3 m, table below row 400) with eight upright "cylinders" of the
+/// seed's two sizes at 1–1.7 m, half of each labelled as the other class: every region is
+/// flooded, measured and re-labelled.
+fn cylinders(width: usize, height: usize, fx: f64) -> (Vec<f32>, Vec<u8>) {
+    let mut depth = vec![3.0f32; width * height];
+    let mut labels = vec![6u8; width * height];
+    for i in 400 * width..width * height {
+        depth[i] = 0.9;
+        labels[i] = 5;
+    }
+    for k in 0..8 {
+        let z = 1.0 + 0.1 * k as f64;
+        let (w, h, class) = if k % 2 == 0 {
+            (0.16, 0.20, 1)
+        } else {
+            (0.08, 0.08, 2)
+        };
+        let (pw, ph) = ((w * fx / z) as usize, (h * fx / z) as usize);
+        let x0 = 20 + k * 115;
+        for y in (400 - ph)..400 {
+            for x in x0..(x0 + pw).min(width) {
+                depth[y * width + x] = z as f32;
+                labels[y * width + x] = if x < x0 + pw / 2 { class } else { 3 - class };
+            }
+        }
+    }
+    (depth, labels)
+}
 
 fn frame(width: usize, height: usize) -> Vec<u8> {
     // A deterministic picture with edges everywhere: the network's cost does not depend on
@@ -77,6 +107,18 @@ fn bench_inference(c: &mut Criterion) {
             })
         });
     }
+    let fx = 540.685;
+    let (cyl_depth, cyl_labels) = cylinders(w, h, fx);
+    let check = SizeCheck::seed();
+    group.bench_function("size_check_960x540", |b| {
+        b.iter(|| {
+            let mut labels = cyl_labels.clone();
+            check
+                .apply(w, h, &cyl_depth, Focal { fx, fy: fx }, &mut labels)
+                .map(|d| d.len())
+                .unwrap_or(0)
+        })
+    });
     let (iw, ih) = (seg.config().input_width, seg.config().input_height);
     let small = frame(iw, ih);
     let small_depth = depth_ramp(iw, ih);

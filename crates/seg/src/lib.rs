@@ -11,7 +11,8 @@
 //! light-grey wall, and only depth tells them apart. [`model::ModelConfig::depth`] selects
 //! it; an RGB-only network is still supported (`evade seg train --rgb-only`).
 //!
-//! What it is not: it knows nothing of point clouds, cameras or the robot; it reads only a
+//! What it is not: it knows nothing of point clouds, camera poses or the robot (the size
+//! check takes the focal lengths, nothing else of a camera); it reads only a
 //! frame directory's `color.png`, `depth.png` (registered to the colour image) and
 //! `labels.png` (the format belongs to evade-camera) and writes a `labels.png`. It is the
 //! only crate of the workspace that depends on candle.
@@ -20,6 +21,9 @@
 //! labels`), [`Upsampling`] (from the cell scores to pixels), [`refine::Refiner`] (a small
 //! perceptron that re-labels the pixels near the upsampled boundaries at full resolution, with
 //! per-class score offsets calibrated for a recall by [`refine::OffsetSweep`]),
+//! [`size::SizeCheck`] (a region of the size-told classes seen whole and too small for its
+//! class takes the class its size allows: the mahogany cylinder is the orange one's colour at
+//! half the brightness, so under random light only size tells them apart),
 //! [`model::DeepLabV3Plus`] (the network, one file read top to bottom),
 //! [`train::Trainer`] / [`train::run`] (the seed's SGD recipe with checkpoints and resume),
 //! [`eval::Confusion`] (recall, IoU and the row-normalised confusion matrix of the seed's
@@ -57,6 +61,7 @@ pub mod image;
 pub mod model;
 pub mod refine;
 pub mod segmenter;
+pub mod size;
 pub mod train;
 pub mod upsample;
 pub mod weights;

@@ -433,12 +433,13 @@ pub fn perceive_eval_cmd(a: &PerceiveEvalArgs) -> Result<ExitCode> {
             .with_context(|| format!("reading frame {}", dir.display()))?;
         let truth = evade_camera::scenario::Truth::read(&dir.join("truth.json"))?;
         let perceived = match a.recogniser {
-            EvalRecogniser::Cnn | EvalRecogniser::Colour => crate::pipeline::perceive(
+            EvalRecogniser::Cnn | EvalRecogniser::Colour => crate::pipeline::perceive_with(
                 &frame,
                 &truth.joints,
                 &body,
                 &static_cell,
                 segmenter.as_ref(),
+                !a.segmenter.no_size_check,
                 &config,
             ),
             EvalRecogniser::TruthLabels => {

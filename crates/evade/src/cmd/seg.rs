@@ -5,7 +5,7 @@
 //! matrix (or JSON with `--json`); `predict` writes a `labels.png` of class ids;
 //! `train-refine` trains a network's boundary refiner and prints its JSON summary.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
@@ -13,8 +13,10 @@ use clap::{Args, Subcommand};
 use evade_seg::eval::Confusion;
 use evade_seg::model::ModelConfig;
 use evade_seg::refine::{self, RefineTrainOptions, Refiner, RefinerConfig};
+use evade_seg::size::{Focal, SizeCheck};
 use evade_seg::train::{self, ClassWeighting, Split, TrainOptions, TrainRun};
 use evade_seg::{Segmenter, Upsampling};
+use evade_vision::PerceptionConfig;
 
 /// The segmentation subcommands.
 #[derive(Subcommand, Debug)]
@@ -200,6 +202,11 @@ pub struct SegmenterArgs {
     /// shipped refiner with the shipped network, none with --weights).
     #[arg(long)]
     pub refiner: Option<String>,
+    /// Leave out the size check (a region of obj1/obj2 pixels too small, seen whole, for its
+    /// class takes the class its size allows; it reads the frame's depth and the focal
+    /// length of its `camera.json`).
+    #[arg(long)]
+    pub no_size_check: bool,
 }
 
 impl SegmenterArgs {
@@ -220,6 +227,28 @@ impl SegmenterArgs {
             }
         }
     }
+
+    /// The size check of the default known objects, unless `--no-size-check`.
+    pub fn size_check(&self) -> Option<SizeCheck> {
+        (!self.no_size_check).then(|| crate::pipeline::size_check(&PerceptionConfig::default()))
+    }
+}
+
+/// The focal lengths in a frame directory's `camera.json` (what the size check needs).
+fn frame_focal(dir: &Path) -> Result<Focal> {
+    let path = dir.join(evade_camera::frame::CAMERA_FILE);
+    let bytes = std::fs::read(&path).with_context(|| {
+        format!(
+            "{} (the size check needs the focal length; or pass --no-size-check)",
+            path.display()
+        )
+    })?;
+    let camera = evade_camera::frame::parse_camera_json(&bytes)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(Focal {
+        fx: camera.fx,
+        fy: camera.fy,
+    })
 }
 
 /// The network of `--weights` (default: the shipped one), without a refiner.
@@ -403,6 +432,8 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
         .map(|s| parse_dims(s, "--oracle"))
         .transpose()?;
     let seg = a.segmenter.segmenter()?.with_upsampling(up);
+    let check = a.segmenter.size_check().filter(|_| oracle.is_none());
+    let mut decisions = SizeCheckTally::default();
     let frames = train::list_frames(&a.data)?;
     let frames = train::split_frames(&frames, split, a.seed);
     if frames.is_empty() {
@@ -425,15 +456,7 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
                     cells,
                 )
             }
-            None => {
-                let depth = frame_depth(&seg, dir, img.rgb.width, img.rgb.height)?;
-                seg.predict_rgbd(
-                    img.rgb.width,
-                    img.rgb.height,
-                    &img.rgb.data,
-                    depth.as_deref(),
-                )?
-            }
+            None => segment_frame(&seg, check.as_ref(), dir, &img.rgb, &mut decisions)?,
         };
         millis.push(started.elapsed().as_secs_f64() * 1e3);
         confusion
@@ -447,6 +470,7 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
             "frames": frames.len(),
             "oracle_cells": oracle,
             "median_predict_ms": millis[millis.len() / 2],
+            "size_check": check.as_ref().map(|_| &decisions),
             "report": report,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -457,9 +481,16 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
                 frames.len()
             ),
             None => println!(
-                "{} frames, median predict {:.1} ms\n",
+                "{} frames, median predict {:.1} ms (size check: {})\n",
                 frames.len(),
-                millis[millis.len() / 2]
+                millis[millis.len() / 2],
+                match check {
+                    Some(_) => format!(
+                        "{} regions, {} pixels re-labelled",
+                        decisions.regions, decisions.pixels
+                    ),
+                    None => "off".into(),
+                }
             ),
         }
         print!("{}", report.to_table());
@@ -467,17 +498,43 @@ fn eval_cmd(a: &EvalArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The frame's depth when the network reads it.
-fn frame_depth(
+/// Regions and pixels the size check re-labelled over an evaluation.
+#[derive(Debug, Default, serde::Serialize)]
+struct SizeCheckTally {
+    regions: usize,
+    pixels: usize,
+}
+
+/// The segmenter's labels of a frame directory's colour image `rgb`: the network (reading the
+/// frame's depth if it is a depth network) and, with `check`, the size check (reading the
+/// depth and `camera.json`).
+fn segment_frame(
     seg: &Segmenter,
-    dir: &std::path::Path,
-    width: usize,
-    height: usize,
-) -> Result<Option<Vec<f32>>> {
-    if !seg.needs_depth() {
-        return Ok(None);
-    }
-    Ok(Some(evade_seg::image::read_depth(dir, width, height)?))
+    check: Option<&SizeCheck>,
+    dir: &Path,
+    rgb: &evade_seg::image::Rgb,
+    tally: &mut SizeCheckTally,
+) -> Result<Vec<u8>> {
+    let check = match check {
+        Some(c) => Some((c, frame_focal(dir)?)),
+        None => None,
+    };
+    let depth = if seg.needs_depth() || check.is_some() {
+        Some(evade_seg::image::read_depth(dir, rgb.width, rgb.height)?)
+    } else {
+        None
+    };
+    let (labels, decisions) = crate::pipeline::segment(
+        seg,
+        check,
+        (rgb.width, rgb.height),
+        &rgb.data,
+        depth.as_deref(),
+    )
+    .with_context(|| dir.display().to_string())?;
+    tally.regions += decisions.len();
+    tally.pixels += decisions.iter().map(|d| d.relabelled).sum::<usize>();
+    Ok(labels)
 }
 
 /// `guided`, `guided:σcells,σcolour,σdepth` (the joint bilateral filter's parameters) or
@@ -516,8 +573,14 @@ fn predict_cmd(a: &PredictArgs) -> Result<ExitCode> {
         .segmenter()?
         .with_upsampling(upsampling(&a.upsample)?);
     let rgb = evade_seg::image::read_color(&a.frame_dir)?;
-    let depth = frame_depth(&seg, &a.frame_dir, rgb.width, rgb.height)?;
-    let labels = seg.predict_rgbd(rgb.width, rgb.height, &rgb.data, depth.as_deref())?;
+    let check = a.segmenter.size_check();
+    let labels = segment_frame(
+        &seg,
+        check.as_ref(),
+        &a.frame_dir,
+        &rgb,
+        &mut SizeCheckTally::default(),
+    )?;
     evade_seg::image::write_labels(&a.out, rgb.width, rgb.height, &labels)?;
     Ok(ExitCode::SUCCESS)
 }
