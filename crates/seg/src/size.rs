@@ -24,8 +24,10 @@
 //! a hidden outline rules nothing out.
 //!
 //! The width is taken along the image rows and the height along its columns: the camera is
-//! assumed upright to within a few degrees (as the seed's Kinect and the simulated camera
-//! are); a rolled camera makes both extents larger, which only makes the check rule out less.
+//! assumed upright (as the seed's Kinect and the simulated camera are). A roll of up to about
+//! 45° makes both extents of an upright object larger, which only makes the check rule out
+//! less; a camera on its side swaps them, which the seed's two sizes survive (obj1 turned is
+//! still no smaller than obj1 may be) but other classes might not.
 //!
 //! What it is not: an object fit. The vision crate fits cylinders in the robot's frame and
 //! re-decides classes there too; this check runs on the image so that the segmenter's own
