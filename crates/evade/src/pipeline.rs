@@ -102,14 +102,9 @@ pub fn segment(
     rgb: &[u8],
     depth: Option<&[f32]>,
 ) -> Result<(Vec<u8>, Vec<SizeDecision>)> {
-    let network_depth = depth.filter(|_| seg.needs_depth());
-    if seg.needs_depth() && network_depth.is_none() {
-        bail!(
-            "the segmentation network reads depth registered to the colour image; none was given"
-        );
-    }
+    // A depth network without depth is refused by `predict_rgbd`.
     let mut labels = seg
-        .predict_rgbd(width, height, rgb, network_depth)
+        .predict_rgbd(width, height, rgb, depth.filter(|_| seg.needs_depth()))
         .context("segmentation")?;
     let decisions = match (check, depth) {
         (Some((check, focal)), Some(depth)) => check

@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use crate::SegError;
+use crate::size::Focal;
 
 /// An 8-bit RGB image, rows top to bottom, interleaved `R, G, B`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -148,35 +149,66 @@ pub fn decode_depth_png(bytes: &[u8]) -> Result<(usize, usize, Vec<u16>), String
     Ok((w, h, data))
 }
 
+/// What the segmenter reads of a frame directory's `camera.json` (the format belongs to
+/// evade-camera; this reads only these fields).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameCamera {
+    /// Metres per depth count (`depth_scale`; 0.001 if absent).
+    pub depth_scale: f64,
+    /// The colour grid's focal lengths (`fx`, `fy`), if given: what the size check needs.
+    pub focal: Option<Focal>,
+}
+
+/// Reads `DIR/camera.json`, refusing a frame whose depth is on a separate sensor's grid
+/// (`depth_sensor`): the segmenter needs depth registered to the colour image.
+pub fn read_camera(frame_dir: &Path) -> Result<FrameCamera, SegError> {
+    let path = frame_dir.join("camera.json");
+    let bad = |reason: String| SegError::BadImage {
+        path: path.clone(),
+        reason,
+    };
+    let camera: serde_json::Value =
+        serde_json::from_slice(&read(&path)?).map_err(|e| bad(e.to_string()))?;
+    if camera.get("depth_sensor").is_some_and(|v| !v.is_null()) {
+        return Err(bad(
+            "the depth image is on a separate sensor's grid; the depth segmenter needs \
+             depth registered to the colour image"
+                .into(),
+        ));
+    }
+    let positive = |key: &str| -> Result<Option<f64>, SegError> {
+        match camera.get(key) {
+            None => Ok(None),
+            Some(v) => v
+                .as_f64()
+                .filter(|s| s.is_finite() && *s > 0.0)
+                .map(Some)
+                .ok_or_else(|| bad(format!("{key} {v}: expected a positive number"))),
+        }
+    };
+    let depth_scale = positive("depth_scale")?.unwrap_or(0.001);
+    let focal = match (positive("fx")?, positive("fy")?) {
+        (Some(fx), Some(fy)) => Some(Focal { fx, fy }),
+        _ => None,
+    };
+    Ok(FrameCamera { depth_scale, focal })
+}
+
 /// Reads `DIR/depth.png` in metres (0 = no reading), scaled by `DIR/camera.json`'s
 /// `depth_scale`, and checks that it lies on the colour image's `width × height` grid: a
 /// frame from a separate depth sensor (`depth_sensor` in `camera.json`) must be registered
 /// first.
 pub fn read_depth(frame_dir: &Path, width: usize, height: usize) -> Result<Vec<f32>, SegError> {
-    let cam_path = frame_dir.join("camera.json");
-    let camera: serde_json::Value =
-        serde_json::from_slice(&read(&cam_path)?).map_err(|e| SegError::BadImage {
-            path: cam_path.clone(),
-            reason: e.to_string(),
-        })?;
-    if camera.get("depth_sensor").is_some_and(|v| !v.is_null()) {
-        return Err(SegError::BadImage {
-            path: cam_path,
-            reason: "the depth image is on a separate sensor's grid; the depth segmenter needs \
-                     depth registered to the colour image"
-                .into(),
-        });
-    }
-    let scale = match camera.get("depth_scale") {
-        None => 0.001,
-        Some(v) => v
-            .as_f64()
-            .filter(|s| s.is_finite() && *s > 0.0)
-            .ok_or_else(|| SegError::BadImage {
-                path: cam_path.clone(),
-                reason: format!("depth_scale {v}: expected a positive number"),
-            })?,
-    };
+    read_depth_with(frame_dir, &read_camera(frame_dir)?, width, height)
+}
+
+/// As [`read_depth`], with the frame's `camera.json` already read.
+pub fn read_depth_with(
+    frame_dir: &Path,
+    camera: &FrameCamera,
+    width: usize,
+    height: usize,
+) -> Result<Vec<f32>, SegError> {
     let path = frame_dir.join("depth.png");
     let (w, h, raw) = decode_depth_png(&read(&path)?).map_err(|reason| SegError::BadImage {
         path: path.clone(),
@@ -188,6 +220,7 @@ pub fn read_depth(frame_dir: &Path, width: usize, height: usize) -> Result<Vec<f
             reason: format!("depth is {w}×{h} but color.png is {width}×{height}"),
         });
     }
+    let scale = camera.depth_scale;
     Ok(raw.iter().map(|&d| (f64::from(d) * scale) as f32).collect())
 }
 
@@ -389,6 +422,37 @@ mod tests {
         let labels = encode_labels_png(2, 1, &[1, 2]).unwrap();
         assert!(decode_depth_png(&labels).is_err());
         assert!(decode_depth_png(&bytes[..bytes.len() / 2]).is_err());
+    }
+
+    #[test]
+    fn camera_json_gives_the_depth_scale_and_the_focal_lengths() {
+        let dir = std::env::temp_dir().join(format!("evade-seg-camera-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let read = |text: &str| {
+            std::fs::write(dir.join("camera.json"), text).unwrap();
+            read_camera(&dir)
+        };
+        let c = read(r#"{"fx": 540.5, "fy": 541.0, "depth_scale": 0.0005}"#).unwrap();
+        assert_eq!(c.depth_scale, 0.0005);
+        assert_eq!(
+            c.focal,
+            Some(Focal {
+                fx: 540.5,
+                fy: 541.0
+            })
+        );
+        let c = read("{}").unwrap();
+        assert_eq!((c.depth_scale, c.focal), (0.001, None));
+        for bad in [
+            r#"{"fx": -1, "fy": 500}"#,
+            r#"{"depth_scale": 0}"#,
+            "not json",
+        ] {
+            assert!(read(bad).is_err(), "{bad}");
+        }
+        let e = read(r#"{"depth_sensor": {"width": 512}}"#).unwrap_err();
+        assert!(e.to_string().contains("separate sensor"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

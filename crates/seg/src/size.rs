@@ -182,59 +182,25 @@ impl SizeCheck {
         if self.classes.is_empty() {
             return Ok(Vec::new());
         }
-        // Which labels are of a sized class, by label.
-        let mut is_sized = [false; 256];
-        for c in &self.classes {
-            is_sized[c.class as usize] = true;
-        }
-        let valid = |i: usize| depth[i].is_finite() && depth[i] > 0.0;
-        let mut region = vec![NONE; n];
+        let mut grid = Grid::new(self, width, height, depth);
         let mut decisions = Vec::new();
-        let mut stack: Vec<usize> = Vec::new();
-        let mut members: Vec<usize> = Vec::new();
-        let mut depths: Vec<f32> = Vec::new();
+        let (mut members, mut stack, mut depths) = (Vec::new(), Vec::new(), Vec::new());
         let mut next: u32 = 0;
         let mut from = 0;
         // The next pixel of a sized class (a tight scan: most of a frame is not).
-        while let Some(offset) = labels[from..].iter().position(|&l| is_sized[l as usize]) {
+        while let Some(offset) = labels[from..].iter().position(|&l| grid.slot(l).is_some()) {
             let seed = from + offset;
             from = seed + 1;
-            if region[seed] != NONE || !valid(seed) {
+            if grid.region[seed] != NONE || !grid.valid(seed) {
                 continue;
-            }
-            // Flood the region.
-            members.clear();
-            region[seed] = next;
-            stack.push(seed);
-            while let Some(i) = stack.pop() {
-                members.push(i);
-                for j in neighbours(i, width, height) {
-                    if is_sized[labels[j] as usize]
-                        && region[j] == NONE
-                        && valid(j)
-                        && (depth[j] - depth[i]).abs() < self.depth_step
-                    {
-                        region[j] = next;
-                        stack.push(j);
-                    }
-                }
             }
             let id = next;
             next += 1;
+            grid.flood(seed, id, labels, self.depth_step, &mut stack, &mut members);
             if members.len() < self.min_pixels {
                 continue;
             }
-            let Some(mut d) = self.decide(
-                width,
-                height,
-                depth,
-                focal,
-                labels,
-                &region,
-                id,
-                &members,
-                &mut depths,
-            ) else {
+            let Some(mut d) = self.decide(&grid, focal, labels, id, &members, &mut depths) else {
                 continue;
             };
             for &i in &members {
@@ -246,8 +212,8 @@ impl SizeCheck {
             // carry a ruled-out class. Slivers the depth step cut off the silhouette are left
             // alone: on the tuning frames they were as often of the touching object.
             for &i in &members {
-                for j in neighbours(i, width, height) {
-                    if !valid(j) && d.ruled_out.contains(&labels[j]) {
+                for j in grid.neighbours(i) {
+                    if !grid.valid(j) && d.ruled_out.contains(&labels[j]) {
                         labels[j] = d.to;
                         d.relabelled += 1;
                     }
@@ -267,16 +233,13 @@ impl SizeCheck {
         Ok(decisions)
     }
 
-    /// The decision for one region, if its size rules out one of its labels.
-    #[allow(clippy::too_many_arguments)]
+    /// The decision for region `id` (its pixels `members`), if its size rules out one of its
+    /// labels. `depths` is scratch space.
     fn decide(
         &self,
-        width: usize,
-        height: usize,
-        depth: &[f32],
+        grid: &Grid,
         focal: Focal,
         labels: &[u8],
-        region: &[u32],
         id: u32,
         members: &[usize],
         depths: &mut Vec<f32>,
@@ -285,45 +248,45 @@ impl SizeCheck {
         let mut counts = vec![0usize; self.classes.len()];
         depths.clear();
         for &i in members {
-            let (x, y) = (i % width, i / width);
+            let (x, y) = (i % grid.width, i / grid.width);
             x0 = x0.min(x);
             x1 = x1.max(x);
             y0 = y0.min(y);
             y1 = y1.max(y);
-            if let Some(k) = self.classes.iter().position(|c| c.class == labels[i]) {
+            if let Some(k) = grid.slot(labels[i]) {
                 counts[k] += 1;
             }
-            depths.push(depth[i]);
+            depths.push(grid.depth[i]);
         }
         let mid = depths.len() / 2;
         let z = f64::from(*depths.select_nth_unstable_by(mid, f32::total_cmp).1);
         let w = (x1 - x0 + 1) as f64 * z / focal.fx;
         let h = (y1 - y0 + 1) as f64 * z / focal.fy;
-        let hidden = self.hidden_share(width, height, depth, labels, region, id, members);
+        let hidden = self.hidden_share(grid, labels, id, members);
         let whole = hidden <= self.max_hidden;
         let low = (1.0 - self.tolerance) * (1.0 - self.margin);
         let high = (1.0 + self.tolerance) * (1.0 + self.margin);
-        let ruled_out: Vec<bool> = self
-            .classes
-            .iter()
-            .map(|c| whole && (w < c.width * low || h < c.height * low))
+        let ruled_out: Vec<usize> = (0..self.classes.len())
+            .filter(|&k| {
+                let c = &self.classes[k];
+                whole && (w < c.width * low || h < c.height * low)
+            })
             .collect();
-        let relabelled: usize = (0..self.classes.len())
-            .filter(|&k| ruled_out[k])
-            .map(|k| counts[k])
-            .sum();
+        let relabelled: usize = ruled_out.iter().map(|&k| counts[k]).sum();
         if relabelled == 0 {
             return None;
         }
-        let kept = (0..self.classes.len())
-            .filter(|&k| !ruled_out[k] && counts[k] > 0)
-            .max_by_key(|&k| counts[k]);
-        let to = match kept {
+        let kept = (0..self.classes.len()).filter(|k| !ruled_out.contains(k));
+        let to = match kept
+            .clone()
+            .filter(|&k| counts[k] > 0)
+            .max_by_key(|&k| counts[k])
+        {
             Some(k) => k,
             None => {
-                let mut fits = (0..self.classes.len()).filter(|&k| {
+                let mut fits = kept.filter(|&k| {
                     let c = &self.classes[k];
-                    !ruled_out[k] && w <= c.width * high && h <= c.height * high
+                    w <= c.width * high && h <= c.height * high
                 });
                 match (fits.next(), fits.next()) {
                     (Some(k), None) => k,
@@ -334,10 +297,7 @@ impl SizeCheck {
         Some(SizeDecision {
             pixels: members.len(),
             relabelled,
-            ruled_out: (0..self.classes.len())
-                .filter(|&k| ruled_out[k])
-                .map(|k| self.classes[k].class)
-                .collect(),
+            ruled_out: ruled_out.iter().map(|&k| self.classes[k].class).collect(),
             to: self.classes[to].class,
             width: w,
             height: h,
@@ -349,52 +309,36 @@ impl SizeCheck {
     /// object may go on unseen: the image border, depth missing for more than
     /// [`SizeCheck::gap`] pixels (unless labelled as something behind), or a nearer
     /// neighbour that is not the support.
-    #[allow(clippy::too_many_arguments)]
-    fn hidden_share(
-        &self,
-        width: usize,
-        height: usize,
-        depth: &[f32],
-        labels: &[u8],
-        region: &[u32],
-        id: u32,
-        members: &[usize],
-    ) -> f64 {
-        let valid = |i: usize| depth[i].is_finite() && depth[i] > 0.0;
+    fn hidden_share(&self, grid: &Grid, labels: &[u8], id: u32, members: &[usize]) -> f64 {
+        let (width, height) = (grid.width as isize, grid.height as isize);
+        let at = |x: isize, y: isize| {
+            (x >= 0 && y >= 0 && x < width && y < height)
+                .then(|| y as usize * grid.width + x as usize)
+        };
         let (mut outline, mut hidden) = (0usize, 0usize);
         for &i in members {
-            let (x, y) = (i % width, i / width);
+            let (x, y) = ((i % grid.width) as isize, (i / grid.width) as isize);
             for (dx, dy) in [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)] {
-                let (mut nx, mut ny) = (x as isize + dx, y as isize + dy);
-                let inside = |nx: isize, ny: isize| {
-                    nx >= 0 && ny >= 0 && (nx as usize) < width && (ny as usize) < height
-                };
-                if inside(nx, ny) && region[ny as usize * width + nx as usize] == id {
+                let (mut nx, mut ny) = (x + dx, y + dy);
+                if at(nx, ny).is_some_and(|j| grid.region[j] == id) {
                     continue;
                 }
                 outline += 1;
                 let mut steps = 0;
-                while inside(nx, ny)
-                    && !valid(ny as usize * width + nx as usize)
-                    && steps < self.gap
-                {
+                while at(nx, ny).is_some_and(|j| !grid.valid(j)) && steps < self.gap {
                     nx += dx;
                     ny += dy;
                     steps += 1;
                 }
-                if !inside(nx, ny) {
-                    hidden += 1;
-                    continue;
-                }
-                let j = ny as usize * width + nx as usize;
-                let occluder = if valid(j) {
-                    depth[j] < depth[i] - self.depth_step && Some(labels[j]) != self.support
-                } else {
-                    !self.behind.contains(&labels[j])
+                let occluder = match at(nx, ny) {
+                    None => true,
+                    Some(j) if grid.valid(j) => {
+                        grid.depth[j] < grid.depth[i] - self.depth_step
+                            && Some(labels[j]) != self.support
+                    }
+                    Some(j) => !self.behind.contains(&labels[j]),
                 };
-                if occluder {
-                    hidden += 1;
-                }
+                hidden += usize::from(occluder);
             }
         }
         if outline == 0 {
@@ -407,17 +351,88 @@ impl SizeCheck {
 /// No region.
 const NONE: u32 = u32::MAX;
 
-/// The 4-neighbours of pixel `i` inside a `width × height` image.
-fn neighbours(i: usize, width: usize, height: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = (i % width, i / width);
-    [
-        (i.wrapping_sub(1), x > 0),
-        (i + 1, x + 1 < width),
-        (i.wrapping_sub(width), y > 0),
-        (i + width, y + 1 < height),
-    ]
-    .into_iter()
-    .filter_map(|(j, ok)| ok.then_some(j))
+/// A frame as the check walks it: its depth, which labels are sized, and the region of each
+/// pixel found so far.
+struct Grid<'a> {
+    width: usize,
+    height: usize,
+    depth: &'a [f32],
+    /// Index in [`SizeCheck::classes`] of each label; `u8::MAX` for the others.
+    slots: [u8; 256],
+    /// Region of each pixel ([`NONE`]: none yet, or not of a sized class with depth).
+    region: Vec<u32>,
+}
+
+impl<'a> Grid<'a> {
+    fn new(check: &SizeCheck, width: usize, height: usize, depth: &'a [f32]) -> Self {
+        let mut slots = [u8::MAX; 256];
+        for (k, c) in check.classes.iter().enumerate().rev() {
+            slots[c.class as usize] = k as u8;
+        }
+        Grid {
+            width,
+            height,
+            depth,
+            slots,
+            region: vec![NONE; width * height],
+        }
+    }
+
+    /// The index of `label`'s class among the sized ones.
+    #[inline]
+    fn slot(&self, label: u8) -> Option<usize> {
+        let k = self.slots[label as usize];
+        (k != u8::MAX).then_some(k as usize)
+    }
+
+    /// Whether pixel `i` has a depth reading.
+    #[inline]
+    fn valid(&self, i: usize) -> bool {
+        self.depth[i].is_finite() && self.depth[i] > 0.0
+    }
+
+    /// The 4-neighbours of pixel `i` inside the frame.
+    fn neighbours(&self, i: usize) -> impl Iterator<Item = usize> + use<> {
+        let (width, height) = (self.width, self.height);
+        let (x, y) = (i % width, i / width);
+        [
+            (i.wrapping_sub(1), x > 0),
+            (i + 1, x + 1 < width),
+            (i.wrapping_sub(width), y > 0),
+            (i + width, y + 1 < height),
+        ]
+        .into_iter()
+        .filter_map(|(j, ok)| ok.then_some(j))
+    }
+
+    /// Marks region `id`: the pixels of a sized class reached from `seed` through
+    /// neighbours with depth less than `step` apart, into `members`.
+    fn flood(
+        &mut self,
+        seed: usize,
+        id: u32,
+        labels: &[u8],
+        step: f32,
+        stack: &mut Vec<usize>,
+        members: &mut Vec<usize>,
+    ) {
+        members.clear();
+        self.region[seed] = id;
+        stack.push(seed);
+        while let Some(i) = stack.pop() {
+            members.push(i);
+            for j in self.neighbours(i) {
+                if self.slot(labels[j]).is_some()
+                    && self.region[j] == NONE
+                    && self.valid(j)
+                    && (self.depth[j] - self.depth[i]).abs() < step
+                {
+                    self.region[j] = id;
+                    stack.push(j);
+                }
+            }
+        }
+    }
 }
 
 /// One region the check re-labelled.

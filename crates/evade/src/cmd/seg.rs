@@ -13,7 +13,7 @@ use clap::{Args, Subcommand};
 use evade_seg::eval::Confusion;
 use evade_seg::model::ModelConfig;
 use evade_seg::refine::{self, RefineTrainOptions, Refiner, RefinerConfig};
-use evade_seg::size::{Focal, SizeCheck};
+use evade_seg::size::SizeCheck;
 use evade_seg::train::{self, ClassWeighting, Split, TrainOptions, TrainRun};
 use evade_seg::{Segmenter, Upsampling};
 use evade_vision::PerceptionConfig;
@@ -232,23 +232,6 @@ impl SegmenterArgs {
     pub fn size_check(&self) -> Option<SizeCheck> {
         (!self.no_size_check).then(|| crate::pipeline::size_check(&PerceptionConfig::default()))
     }
-}
-
-/// The focal lengths in a frame directory's `camera.json` (what the size check needs).
-fn frame_focal(dir: &Path) -> Result<Focal> {
-    let path = dir.join(evade_camera::frame::CAMERA_FILE);
-    let bytes = std::fs::read(&path).with_context(|| {
-        format!(
-            "{} (the size check needs the focal length; or pass --no-size-check)",
-            path.display()
-        )
-    })?;
-    let camera = evade_camera::frame::parse_camera_json(&bytes)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    Ok(Focal {
-        fx: camera.fx,
-        fy: camera.fy,
-    })
 }
 
 /// The network of `--weights` (default: the shipped one), without a refiner.
@@ -515,15 +498,28 @@ fn segment_frame(
     rgb: &evade_seg::image::Rgb,
     tally: &mut SizeCheckTally,
 ) -> Result<Vec<u8>> {
-    let check = match check {
-        Some(c) => Some((c, frame_focal(dir)?)),
-        None => None,
-    };
-    let depth = if seg.needs_depth() || check.is_some() {
-        Some(evade_seg::image::read_depth(dir, rgb.width, rgb.height)?)
+    let hint = "the size check needs the focal length and depth; or pass --no-size-check";
+    let camera = if seg.needs_depth() || check.is_some() {
+        let camera = evade_seg::image::read_camera(dir);
+        Some(if check.is_some() {
+            camera.context(hint)?
+        } else {
+            camera?
+        })
     } else {
         None
     };
+    let check = match (check, camera.and_then(|c| c.focal)) {
+        (Some(c), Some(focal)) => Some((c, focal)),
+        (Some(_), None) => bail!(
+            "{}: no fx/fy ({hint})",
+            dir.join(evade_camera::frame::CAMERA_FILE).display()
+        ),
+        (None, _) => None,
+    };
+    let depth = camera
+        .map(|c| evade_seg::image::read_depth_with(dir, &c, rgb.width, rgb.height))
+        .transpose()?;
     let (labels, decisions) = crate::pipeline::segment(
         seg,
         check,
