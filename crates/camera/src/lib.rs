@@ -28,6 +28,9 @@
 //!   the seeded random scene generator, and [`scenario::Truth`] (`truth.json`).
 //! - [`dataset`]: parallel, resumable generation of labelled datasets (`frame_000000/`, …).
 //! - [`sheet`]: contact sheets (colour | depth | labels) for people to look at.
+//! - [`source`]: [`FrameSource`], the one trait every stream of frames implements (simulated
+//!   camera, frame-directory sequences, bags, camera drivers), with [`TimedFrame`]'s capture
+//!   stamp and optional capture joints; what a driver must provide is documented there.
 //!
 //! What it is not: no perception (point clouds, segmentation and obstacle fitting are
 //! `evade-vision` and `evade-seg`), no camera drivers, no GPU. It knows nothing of sockets.
@@ -62,6 +65,7 @@ pub mod labels;
 pub mod render;
 pub mod scenario;
 pub mod sheet;
+pub mod source;
 
 use std::path::PathBuf;
 
@@ -70,6 +74,7 @@ pub use frame::{
     RgbImage, read_frame, write_frame,
 };
 pub use render::{Light, Noise, Primitive, RenderOptions, Solid, render};
+pub use source::{FrameSource, SourceError, TimedFrame};
 
 /// Errors of this crate.
 #[derive(Debug, thiserror::Error)]
