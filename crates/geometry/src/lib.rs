@@ -100,6 +100,7 @@ pub mod body;
 pub mod housing;
 pub mod moveit;
 pub mod query;
+pub mod robots;
 mod scene;
 mod shape;
 pub mod urdf;

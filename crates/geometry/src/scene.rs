@@ -11,6 +11,7 @@
 //! [robot]
 //! model = "ur3"                                # built-in name or model file (default ur3)
 //! # urdf = "robot.urdf"; srdf = "robot.srdf"   # collision body from a URDF (+ SRDF) instead
+//! # urdf = "builtin:ur5_robotiq85"             # or an embedded one (`evade_geometry::robots`)
 //! base_pose = { position = [0, 0, 0], rpy = [0, 0, 0] }   # world_from_base
 //! tcp = { position = [0, 0, 0.155] }           # flange_from_tcp
 //! tool = { radius = 0.04, length = 0.155 }     # cylinder along the flange z axis
@@ -38,6 +39,7 @@ use evade_kinematics::{Joints, Pose, RobotModel};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use crate::robots::BuiltinRobot;
 use crate::shape::{Object, Shape};
 use crate::{GeometryError, RobotBody};
 
@@ -53,11 +55,77 @@ pub struct ToolGeometry {
 
 /// Where a URDF robot comes from.
 #[derive(Clone, Debug, PartialEq)]
-pub struct UrdfSource {
-    /// The URDF file.
-    pub urdf: PathBuf,
-    /// The optional SRDF (`disable_collisions` pairs).
-    pub srdf: Option<PathBuf>,
+pub enum UrdfSource {
+    /// Files on disk.
+    Files {
+        /// The URDF file.
+        urdf: PathBuf,
+        /// The optional SRDF (`disable_collisions` pairs).
+        srdf: Option<PathBuf>,
+    },
+    /// A description embedded in the binary ([`crate::robots`]); `urdf = "builtin:NAME"` in a
+    /// scene file.
+    Builtin(&'static BuiltinRobot),
+}
+
+impl UrdfSource {
+    /// Files on disk.
+    pub fn files(urdf: impl Into<PathBuf>, srdf: Option<PathBuf>) -> UrdfSource {
+        UrdfSource::Files {
+            urdf: urdf.into(),
+            srdf,
+        }
+    }
+
+    /// `builtin:NAME` for an embedded robot, else the file: the URDF flag's own syntax. An
+    /// embedded robot brings its SRDF, so `srdf` must then be `None`.
+    pub fn from_flag(urdf: &str, srdf: Option<PathBuf>) -> Result<UrdfSource, GeometryError> {
+        let Some(name) = urdf.strip_prefix(crate::robots::BUILTIN_PREFIX) else {
+            return Ok(UrdfSource::files(urdf, srdf));
+        };
+        let robot = crate::robots::builtin_robot(name).ok_or_else(|| GeometryError::Robot {
+            path: urdf.to_string(),
+            message: format!(
+                "no embedded robot `{name}` (there are: {})",
+                crate::robots::BUILTIN_ROBOTS
+                    .iter()
+                    .map(|r| format!("builtin:{}", r.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        })?;
+        if let Some(s) = srdf {
+            return Err(GeometryError::Robot {
+                path: s.display().to_string(),
+                message: format!("{urdf} brings its own SRDF; give no SRDF with it"),
+            });
+        }
+        Ok(UrdfSource::Builtin(robot))
+    }
+
+    /// The URDF as a scene file or flag names it (`builtin:NAME` or the path).
+    pub fn urdf_name(&self) -> String {
+        match self {
+            UrdfSource::Files { urdf, .. } => urdf.display().to_string(),
+            UrdfSource::Builtin(r) => format!("{}{}", crate::robots::BUILTIN_PREFIX, r.name),
+        }
+    }
+
+    /// The SRDF file, for file sources that have one.
+    pub fn srdf_file(&self) -> Option<&Path> {
+        match self {
+            UrdfSource::Files { srdf, .. } => srdf.as_deref(),
+            UrdfSource::Builtin(_) => None,
+        }
+    }
+
+    /// The collision body.
+    pub fn body(&self) -> Result<RobotBody, GeometryError> {
+        match self {
+            UrdfSource::Files { urdf, srdf } => RobotBody::from_urdf_file(urdf, srdf.as_deref()),
+            UrdfSource::Builtin(r) => r.body(),
+        }
+    }
 }
 
 /// The robot of a scene.
@@ -97,13 +165,13 @@ impl RobotSpec {
             Some(src) => {
                 if self.tool.is_some() {
                     return Err(GeometryError::Robot {
-                        path: src.urdf.display().to_string(),
+                        path: src.urdf_name(),
                         message: "robot.tool is only for built-in UR bodies; a URDF robot \
                                   carries its tool geometry in the URDF"
                             .into(),
                     });
                 }
-                RobotBody::from_urdf_file(&src.urdf, src.srdf.as_deref())
+                src.body()
             }
         }
     }
@@ -321,10 +389,14 @@ impl SceneFile {
             }
         };
         let urdf = match (&robot.urdf, &robot.srdf) {
-            (Some(u), s) => Some(UrdfSource {
-                urdf: resolve(base_dir, u),
-                srdf: s.as_deref().map(|s| resolve(base_dir, s)),
-            }),
+            (Some(u), s) if u.starts_with(crate::robots::BUILTIN_PREFIX) => Some(
+                UrdfSource::from_flag(u, s.as_deref().map(PathBuf::from))
+                    .map_err(|e| invalid(path, "robot.urdf", e.to_string()))?,
+            ),
+            (Some(u), s) => Some(UrdfSource::files(
+                resolve(base_dir, u),
+                s.as_deref().map(|s| resolve(base_dir, s)),
+            )),
             (None, Some(_)) => {
                 return Err(invalid(
                     path,
@@ -572,16 +644,12 @@ impl Scene {
             allowed_contacts: self.allowed_contacts.clone(),
             robot: RobotFile {
                 model: Some(model),
-                urdf: self
-                    .robot
-                    .urdf
-                    .as_ref()
-                    .map(|u| u.urdf.display().to_string()),
+                urdf: self.robot.urdf.as_ref().map(UrdfSource::urdf_name),
                 srdf: self
                     .robot
                     .urdf
                     .as_ref()
-                    .and_then(|u| u.srdf.as_ref())
+                    .and_then(UrdfSource::srdf_file)
                     .map(|s| s.display().to_string()),
                 base_pose: pose_opt(&self.robot.base_pose),
                 tcp: pose_opt(&self.robot.tcp),

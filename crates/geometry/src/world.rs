@@ -1197,12 +1197,9 @@ mod tests {
     }
 
     fn urdf_body() -> RobotBody {
-        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/robots/");
-        RobotBody::from_urdf_file(
-            std::path::Path::new(&format!("{root}ur5_robotiq85_spherized.urdf")),
-            Some(std::path::Path::new(&format!("{root}ur5_robotiq85.srdf"))),
-        )
-        .expect("the shared UR5 URDF loads")
+        crate::robots::UR5_ROBOTIQ85
+            .body()
+            .expect("the embedded UR5 URDF loads")
     }
 
     /// The law the certified check rests on: around an evaluated fraction `t_m`, every

@@ -27,14 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "seed" => problems::seed_cell(count),
         "tabletop" => problems::tabletop(count, 1)?,
         "ur5-urdf" => problems::urdf_tabletop(
-            std::path::Path::new(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../../shared/robots/ur5_robotiq85_spherized.urdf"
-            )),
-            Some(std::path::Path::new(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../../../shared/robots/ur5_robotiq85.srdf"
-            ))),
+            evade_geometry::UrdfSource::Builtin(&evade_geometry::robots::UR5_ROBOTIQ85),
             RobotModel::builtin("ur5")?,
             count,
             1,

@@ -7,8 +7,8 @@
 //!   cylinders standing on it; start and goal are IK solutions (a random one of the
 //!   collision-free ones) of random gripper-down poses 5–30 cm above the table and within
 //!   reach. Only problems whose start and goal are collision-free are kept.
-//! - [`urdf_tabletop`]: the same with a URDF robot (the project uses
-//!   `shared/robots/ur5_robotiq85_spherized.urdf` + `.srdf`). Its forward kinematics come from
+//! - [`urdf_tabletop`]: the same with a URDF robot (the project uses the embedded
+//!   `builtin:ur5_robotiq85`, the repository's `robots/ur5_robotiq85_spherized.urdf` + `.srdf`). Its forward kinematics come from
 //!   the URDF, for which the UR IK does not apply, so start and goal are random joint
 //!   configurations whose flange lies 5–40 cm above the table, within reach, with the
 //!   flange's z axis pointing downwards (within 45°), collision-free.
@@ -213,17 +213,13 @@ pub fn tabletop(count: usize, seed: u64) -> Result<Vec<Problem>, PlanError> {
 
 /// `count` tabletop problems for a URDF robot (`model` supplies speeds), from `seed`.
 pub fn urdf_tabletop(
-    urdf: &std::path::Path,
-    srdf: Option<&std::path::Path>,
+    urdf: UrdfSource,
     model: RobotModel,
     count: usize,
     seed: u64,
 ) -> Result<Vec<Problem>, PlanError> {
     let robot = RobotSpec {
-        urdf: Some(UrdfSource {
-            urdf: urdf.to_path_buf(),
-            srdf: srdf.map(|p| p.to_path_buf()),
-        }),
+        urdf: Some(urdf),
         ..RobotSpec::ur(model)
     };
     let body = robot.body()?;

@@ -4,11 +4,13 @@
 //! error, CSP violation or `console.error` happened; the result lands in `document.title`,
 //! read back with `--dump-dom`. Console messages Chromium logs to stderr also fail the test.
 //!
-//! Without Chromium the test fails with instructions, unless `EVADE_SKIP_BROWSER=1`.
-//! `EVADE_CHROMIUM` overrides the browser path.
+//! Without Chromium the test prints one line saying what it skipped and how to enable it, and
+//! passes — unless `EVADE_REQUIRE_EXTERNAL=1` (set by `.ci/run`), which makes a missing
+//! browser a failure. `EVADE_CHROMIUM` overrides the browser path.
 
 mod synthetic;
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -141,16 +143,21 @@ fn title_of(dom: &str) -> Option<&str> {
 #[test]
 fn report_loads_in_headless_chromium_with_all_images_and_no_errors() {
     let Some(browser) = chromium() else {
-        if std::env::var("EVADE_SKIP_BROWSER").as_deref() == Ok("1") {
-            eprintln!("EVADE_SKIP_BROWSER=1: skipping the browser check");
-            return;
+        let how = "install it with `apt-get install -y chromium` or set EVADE_CHROMIUM=path";
+        if std::env::var("EVADE_REQUIRE_EXTERNAL").as_deref() == Ok("1") {
+            panic!(
+                "EVADE_REQUIRE_EXTERNAL=1 but headless Chromium was not found (looked at \
+                 $EVADE_CHROMIUM, /usr/bin/chromium, /usr/bin/chromium-browser): {how}"
+            );
         }
-        panic!(
-            "headless Chromium not found (looked at $EVADE_CHROMIUM, /usr/bin/chromium, \
-             /usr/bin/chromium-browser): install it with \
-             `apt-get update && apt-get install -y chromium` (or set EVADE_CHROMIUM=path), \
-             or set EVADE_SKIP_BROWSER=1 to skip this check"
+        // Straight to the stderr handle, not through the test harness's captured macros,
+        // so that the line shows in a passing run.
+        let _ = writeln!(
+            std::io::stderr(),
+            "skipped: the report's headless-Chromium check (no Chromium found; {how}; \
+             EVADE_REQUIRE_EXTERNAL=1 makes this a failure)"
         );
+        return;
     };
     let work = temp_dir("browser");
     let report_dir = work.join("report");

@@ -278,10 +278,12 @@ fn session_loop(
                 )?;
             }
             ClientPackage::Start => {
+                // The reply is written before the sender thread exists, so no data package of
+                // the recipe can reach the client ahead of it (as on a real controller).
+                send(writer, &ServerPackage::Started(true), version)?;
                 if session.sender.is_none() && session.output.is_some() {
                     start_sender(controller, session, writer);
                 }
-                send(writer, &ServerPackage::Started(true), version)?;
             }
             ClientPackage::Pause => {
                 stop_sender(session);

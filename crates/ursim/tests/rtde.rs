@@ -156,6 +156,62 @@ fn timestamps_follow_the_controller_clock_at_500_hz() {
     sim.stop();
 }
 
+/// The reply to START precedes every data package of the recipe, by construction: read strictly
+/// (the very next package after START must be the reply), over many connections and
+/// pause/start cycles at 500 Hz, with both cores kept busy by spinning threads.
+#[test]
+fn start_reply_always_precedes_the_first_data_package_under_load() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let sim = start_default();
+    let stop = Arc::new(AtomicBool::new(false));
+    let load: Vec<_> = (0..3)
+        .map(|_| {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while !stop.load(Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    for _connection in 0..40 {
+        let mut r = Rtde::connect(sim.ports().rtde);
+        r.negotiate_v2();
+        r.send(&ClientPackage::SetupOutputs {
+            frequency: Some(500.0),
+            variables: vec!["timestamp".into(), "actual_q".into()],
+        });
+        let ServerPackage::SetupOutputs { .. } = r.recv_reply() else {
+            panic!("no SetupOutputs reply")
+        };
+        for _cycle in 0..5 {
+            r.send(&ClientPackage::Start);
+            // strictly the next package, not the next reply
+            assert_eq!(r.recv(), ServerPackage::Started(true));
+            let ServerPackage::Data { recipe_id, .. } = r.recv_reply() else {
+                panic!("no data after START")
+            };
+            assert_eq!(recipe_id, Some(1));
+            r.send(&ClientPackage::Pause);
+            // data already on its way may precede the PAUSE reply; nothing follows it
+            loop {
+                match r.recv_reply() {
+                    ServerPackage::Paused(true) => break,
+                    ServerPackage::Data { .. } => continue,
+                    other => panic!("unexpected {other:?} before PAUSE reply"),
+                }
+            }
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    for t in load {
+        t.join().unwrap();
+    }
+    sim.stop();
+}
+
 #[test]
 fn input_registers_in_use_and_round_trip_through_urscript() {
     let sim = start_default();

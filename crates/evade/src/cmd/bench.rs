@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
+use evade_geometry::UrdfSource;
 use evade_kinematics::RobotModel;
 use evade_planner::problems::{self, BenchReport, RunOptions, Summary};
 use evade_planner::{PlannerConfig, Termination};
@@ -29,7 +30,8 @@ pub enum ProblemSet {
     Seed,
     /// UR3 tabletop problems: 1–6 random boxes/cylinders, starts/goals from IK.
     Tabletop,
-    /// The same with the UR5 + Robotiq 85 URDF.
+    /// The same with the UR5 + Robotiq 85 URDF (`ur5`, also accepted as `ur5-urdf`).
+    #[value(name = "ur5", alias = "ur5-urdf")]
     Ur5Urdf,
 }
 
@@ -62,12 +64,13 @@ pub struct BenchPlanArgs {
     /// Print the report as JSON instead of a table.
     #[arg(long)]
     json: bool,
-    /// URDF of the `ur5-urdf` set.
-    #[arg(long, default_value = "../shared/robots/ur5_robotiq85_spherized.urdf")]
-    urdf: PathBuf,
-    /// SRDF of the `ur5-urdf` set.
-    #[arg(long, default_value = "../shared/robots/ur5_robotiq85.srdf")]
-    srdf: PathBuf,
+    /// URDF of the `ur5` set: a file, or an embedded robot (`builtin:NAME`, which brings its
+    /// SRDF).
+    #[arg(long, default_value = "builtin:ur5_robotiq85")]
+    urdf: String,
+    /// SRDF of the `ur5` set when `--urdf` is a file.
+    #[arg(long)]
+    srdf: Option<PathBuf>,
 }
 
 /// Dispatches `evade bench …`.
@@ -102,13 +105,12 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
             problems::tabletop(a.count, a.seed).context("generating the tabletop set")?
         }
         ProblemSet::Ur5Urdf => problems::urdf_tabletop(
-            &a.urdf,
-            Some(&a.srdf),
+            UrdfSource::from_flag(&a.urdf, a.srdf.clone()).context("--urdf/--srdf")?,
             RobotModel::builtin("ur5")?,
             a.count,
             a.seed,
         )
-        .with_context(|| format!("generating the ur5-urdf set from {}", a.urdf.display()))?,
+        .with_context(|| format!("generating the ur5 set from {}", a.urdf))?,
     };
     let mut config = PlannerConfig::seeded(a.seed);
     config.termination = Termination::seconds(a.time_limit, u64::MAX);
@@ -131,8 +133,10 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
-            "set {:?}: {} problems, solved {} ({:.1} %), direct {}, mean collision checks {:.0}{}",
-            a.set,
+            "set {}: {} problems, solved {} ({:.1} %), direct {}, mean collision checks {:.0}{}",
+            a.set
+                .to_possible_value()
+                .map_or_else(|| format!("{:?}", a.set), |v| v.get_name().to_string()),
             report.problems,
             report.solved,
             100.0 * report.success_rate,

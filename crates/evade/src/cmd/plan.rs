@@ -62,9 +62,10 @@ pub struct PlanArgs {
     /// MoveIt: the robot model (with `--moveit-scene`), or the speed limits of a URDF robot.
     #[arg(long, value_name = "MODEL")]
     robot: Option<String>,
-    /// MoveIt: a URDF robot instead of a built-in model.
+    /// MoveIt: a URDF robot instead of a built-in model: a file, or an embedded robot
+    /// (`builtin:ur5_robotiq85`, which brings its SRDF).
     #[arg(long, value_name = "FILE", requires = "moveit_scene")]
-    robot_urdf: Option<PathBuf>,
+    robot_urdf: Option<String>,
     /// MoveIt: the URDF robot's SRDF (`disable_collisions`).
     #[arg(long, value_name = "FILE", requires = "robot_urdf")]
     robot_srdf: Option<PathBuf>,
@@ -148,10 +149,12 @@ fn moveit_setup(a: &PlanArgs, scene_file: &FsPath) -> Result<Setup> {
     let model = RobotModel::from_name_or_file(model_name)
         .with_context(|| format!("--robot {model_name}"))?;
     let robot = RobotSpec {
-        urdf: a.robot_urdf.as_ref().map(|u| UrdfSource {
-            urdf: u.clone(),
-            srdf: a.robot_srdf.clone(),
-        }),
+        urdf: a
+            .robot_urdf
+            .as_deref()
+            .map(|u| UrdfSource::from_flag(u, a.robot_srdf.clone()))
+            .transpose()
+            .context("--robot-urdf")?,
         ..RobotSpec::ur(model)
     };
     let body = robot.body().context("robot")?;

@@ -159,8 +159,8 @@ fn lever_arms_bound_sphere_motion() {
         &mut rng,
     );
     let urdf = RobotBody::from_urdf_file(
-        &crate::shared("robots/ur5_robotiq85_spherized.urdf"),
-        Some(&crate::shared("robots/ur5_robotiq85.srdf")),
+        &crate::robots("ur5_robotiq85_spherized.urdf"),
+        Some(&crate::robots("ur5_robotiq85.srdf")),
     )
     .unwrap();
     check_lever_bound(&urdf, &mut rng);

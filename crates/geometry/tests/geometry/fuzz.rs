@@ -40,7 +40,7 @@ fn parsers_never_panic() {
     let seed = Scene::seed_cell();
     mutations(seed.to_toml().as_bytes(), &mut rng, 1500, fuzz_scene_toml);
     mutations(seed.to_json().as_bytes(), &mut rng, 1000, fuzz_scene_json);
-    let urdf = std::fs::read(crate::shared("robots/ur5_robotiq85_spherized.urdf")).unwrap();
+    let urdf = std::fs::read(crate::robots("ur5_robotiq85_spherized.urdf")).unwrap();
     mutations(&urdf, &mut rng, 300, evade_geometry::urdf::fuzz_urdf);
     let yaml = std::fs::read(crate::data("moveit_scene.yaml")).unwrap();
     mutations(

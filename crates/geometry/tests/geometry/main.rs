@@ -8,9 +8,9 @@ mod scene;
 mod urdf;
 mod world;
 
-/// Path of a file under the repository's `shared/` folder (beside the repo in CI).
-pub fn shared(rel: &str) -> std::path::PathBuf {
-    std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")).join(rel)
+/// Path of a file under the repository's `robots/` folder.
+pub fn robots(rel: &str) -> std::path::PathBuf {
+    std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../robots")).join(rel)
 }
 
 /// Path of a test data file.

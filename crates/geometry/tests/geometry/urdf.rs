@@ -8,8 +8,8 @@ use rand::{Rng, SeedableRng};
 
 fn ur5_urdf() -> RobotBody {
     RobotBody::from_urdf_file(
-        &crate::shared("robots/ur5_robotiq85_spherized.urdf"),
-        Some(&crate::shared("robots/ur5_robotiq85.srdf")),
+        &crate::robots("ur5_robotiq85_spherized.urdf"),
+        Some(&crate::robots("ur5_robotiq85.srdf")),
     )
     .unwrap()
 }
@@ -98,7 +98,7 @@ fn bad_urdfs_are_refused_with_reasons() {
     );
     check("<robot", "bad.urdf");
     let srdf_err = RobotBody::from_urdf(
-        &std::fs::read_to_string(crate::shared("robots/ur5_robotiq85_spherized.urdf")).unwrap(),
+        &std::fs::read_to_string(crate::robots("ur5_robotiq85_spherized.urdf")).unwrap(),
         "ur5.urdf",
         Some((
             "<robot><disable_collisions link1='nope' link2='base_link'/></robot>",

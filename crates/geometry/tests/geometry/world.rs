@@ -131,10 +131,10 @@ fn certified_motion_is_never_contradicted_by_the_dense_validator() {
 #[test]
 fn certified_urdf_motion_is_never_contradicted_by_the_dense_validator() {
     let robot = evade_geometry::RobotSpec {
-        urdf: Some(evade_geometry::UrdfSource {
-            urdf: crate::shared("robots/ur5_robotiq85_spherized.urdf"),
-            srdf: Some(crate::shared("robots/ur5_robotiq85.srdf")),
-        }),
+        urdf: Some(evade_geometry::UrdfSource::files(
+            crate::robots("ur5_robotiq85_spherized.urdf"),
+            Some(crate::robots("ur5_robotiq85.srdf")),
+        )),
         ..evade_geometry::RobotSpec::ur(RobotModel::builtin("ur5").unwrap())
     };
     let mut scene = Scene::empty(robot);
