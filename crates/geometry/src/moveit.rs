@@ -17,7 +17,7 @@ use std::path::Path;
 
 use evade_kinematics::Pose;
 use glam::DVec3;
-use serde_yaml::Value;
+use saphyr::{LoadableYamlNode, Scalar, Yaml};
 
 use crate::shape::{Object, Shape};
 use crate::{GeometryError, RobotSpec, Scene};
@@ -54,10 +54,51 @@ fn invalid(path: &str, key: impl Into<String>, message: impl Into<String>) -> Ge
     }
 }
 
+/// A YAML node (`saphyr`'s borrowed tree over the input text).
+type Value<'a> = Yaml<'a>;
+
+/// `v[key]` when `v` is a mapping with that key.
+fn get<'a, 'i>(v: &'a Value<'i>, key: &str) -> Option<&'a Value<'i>> {
+    v.as_mapping_get(key)
+}
+
+/// A number: YAML integers and floats (`.nan`, `.inf` included; callers check finiteness).
+fn as_f64(v: &Value) -> Option<f64> {
+    v.as_floating_point()
+        .or_else(|| v.as_integer().map(|i| i as f64))
+}
+
+/// A short description of a node for error messages: the scalar as written, or its kind.
+fn describe(v: &Value) -> String {
+    match v {
+        Yaml::Value(Scalar::Null) => "null".to_string(),
+        Yaml::Value(Scalar::Boolean(b)) => b.to_string(),
+        Yaml::Value(Scalar::Integer(i)) => i.to_string(),
+        Yaml::Value(Scalar::FloatingPoint(x)) => x.to_string(),
+        Yaml::Value(Scalar::String(s)) => {
+            let t: String = s.chars().take(40).collect();
+            if t.len() < s.len() {
+                format!("\"{t}…\"")
+            } else {
+                format!("\"{t}\"")
+            }
+        }
+        Yaml::Sequence(s) => format!("a list of {}", s.len()),
+        Yaml::Mapping(_) => "a mapping".to_string(),
+        Yaml::Tagged(tag, _) => format!("a value tagged `{tag}`"),
+        Yaml::Representation(s, ..) => format!("`{s}`"),
+        Yaml::Alias(_) | Yaml::BadValue => "an unresolved value".to_string(),
+    }
+}
+
 fn number(path: &str, key: &str, v: &Value) -> Result<f64, GeometryError> {
-    match v.as_f64() {
+    match as_f64(v) {
         Some(x) if x.is_finite() => Ok(x),
-        _ => Err(invalid(path, key, format!("{v:?} is not a finite number"))),
+        _ => Err(invalid(
+            path,
+            key,
+            format!("{} is not a finite number", describe(v)),
+        )),
     }
 }
 
@@ -73,7 +114,7 @@ fn vector<const N: usize>(
     };
     let mut out = default;
     match v {
-        Value::Sequence(s) => {
+        Yaml::Sequence(s) => {
             if s.len() != N {
                 return Err(invalid(
                     path,
@@ -85,7 +126,7 @@ fn vector<const N: usize>(
                 out[i] = number(path, &format!("{key}[{i}]"), x)?;
             }
         }
-        Value::Mapping(m) => {
+        Yaml::Mapping(m) => {
             for (k, x) in m {
                 let kname = k.as_str().unwrap_or("");
                 match names.iter().position(|n| *n == kname) {
@@ -96,8 +137,14 @@ fn vector<const N: usize>(
                 }
             }
         }
-        Value::Null => {}
-        other => return Err(invalid(path, key, format!("{other:?} is not a vector"))),
+        Yaml::Value(Scalar::Null) => {}
+        other => {
+            return Err(invalid(
+                path,
+                key,
+                format!("{} is not a vector", describe(other)),
+            ));
+        }
     }
     Ok(out)
 }
@@ -109,14 +156,14 @@ fn pose_of(path: &str, key: &str, v: Option<&Value>) -> Result<Pose, GeometryErr
     let position = vector(
         path,
         &format!("{key}.position"),
-        v.get("position"),
+        get(v, "position"),
         ["x", "y", "z"],
         [0.0; 3],
     )?;
     let q = vector(
         path,
         &format!("{key}.orientation"),
-        v.get("orientation"),
+        get(v, "orientation"),
         ["x", "y", "z", "w"],
         [0.0, 0.0, 0.0, 1.0],
     )?;
@@ -127,37 +174,40 @@ fn pose_of(path: &str, key: &str, v: Option<&Value>) -> Result<Pose, GeometryErr
 impl PlanningScene {
     /// Parses YAML text; `path` names it in errors.
     pub fn parse(text: &str, path: &str) -> Result<PlanningScene, GeometryError> {
-        let doc: Value = serde_yaml::from_str(text).map_err(|e| GeometryError::Parse {
+        let docs = Yaml::load_from_str(text).map_err(|e| GeometryError::Parse {
             path: path.to_string(),
             message: e.to_string(),
         })?;
+        if docs.len() > 1 {
+            return Err(GeometryError::Parse {
+                path: path.to_string(),
+                message: format!("{} YAML documents, expected one PlanningScene", docs.len()),
+            });
+        }
+        let doc = docs.into_iter().next().unwrap_or(Yaml::Value(Scalar::Null));
         if !doc.is_mapping() {
             return Err(invalid(path, "<root>", "a PlanningScene is a mapping"));
         }
-        let name = doc
-            .get("name")
+        let name = get(&doc, "name")
             .and_then(Value::as_str)
             .unwrap_or("")
             .to_string();
         let mut objects = Vec::new();
-        let list = doc
-            .get("world")
-            .and_then(|w| w.get("collision_objects"))
+        let list = get(&doc, "world")
+            .and_then(|w| get(w, "collision_objects"))
             .and_then(Value::as_sequence)
             .cloned()
             .unwrap_or_default();
         for (i, co) in list.iter().enumerate() {
             let key = format!("world.collision_objects[{i}]");
-            let id = co
-                .get("id")
+            let id = get(co, "id")
                 .and_then(Value::as_str)
                 .filter(|s| !s.is_empty())
                 .ok_or_else(|| invalid(path, format!("{key}.id"), "missing or empty"))?
                 .to_string();
             let key = format!("{key} (`{id}`)");
             for unsupported in ["meshes", "planes"] {
-                if co
-                    .get(unsupported)
+                if get(co, unsupported)
                     .and_then(Value::as_sequence)
                     .is_some_and(|s| !s.is_empty())
                 {
@@ -168,21 +218,18 @@ impl PlanningScene {
                     ));
                 }
             }
-            let frame_id = co
-                .get("header")
-                .and_then(|h| h.get("frame_id"))
+            let frame_id = get(co, "header")
+                .and_then(|h| get(h, "frame_id"))
                 .and_then(Value::as_str)
                 .unwrap_or("")
                 .trim_start_matches('/')
                 .to_string();
-            let object_pose = pose_of(path, &format!("{key}.pose"), co.get("pose"))?;
-            let prims = co
-                .get("primitives")
+            let object_pose = pose_of(path, &format!("{key}.pose"), get(co, "pose"))?;
+            let prims = get(co, "primitives")
                 .and_then(Value::as_sequence)
                 .cloned()
                 .unwrap_or_default();
-            let poses = co
-                .get("primitive_poses")
+            let poses = get(co, "primitive_poses")
                 .and_then(Value::as_sequence)
                 .cloned()
                 .unwrap_or_default();
@@ -195,26 +242,28 @@ impl PlanningScene {
             }
             for (k, (p, pp)) in prims.iter().zip(&poses).enumerate() {
                 let pkey = format!("{key}.primitives[{k}]");
-                let kind = match p.get("type") {
-                    Some(Value::Number(n)) => match n.as_u64() {
-                        Some(1) => "box",
-                        Some(2) => "sphere",
-                        Some(3) => "cylinder",
-                        Some(4) => "cone",
+                let kind = match get(p, "type") {
+                    Some(Yaml::Value(Scalar::Integer(n))) => match n {
+                        1 => "box",
+                        2 => "sphere",
+                        3 => "cylinder",
+                        4 => "cone",
                         _ => "unknown",
                     }
                     .to_string(),
-                    Some(Value::String(s)) => s.to_ascii_lowercase(),
+                    Some(Yaml::Value(Scalar::String(s))) => s.to_ascii_lowercase(),
                     other => {
                         return Err(invalid(
                             path,
                             format!("{pkey}.type"),
-                            format!("{other:?} is not a primitive type"),
+                            format!(
+                                "{} is not a primitive type",
+                                other.map_or("nothing".to_string(), describe)
+                            ),
                         ));
                     }
                 };
-                let dims: Vec<f64> = p
-                    .get("dimensions")
+                let dims: Vec<f64> = get(p, "dimensions")
                     .and_then(Value::as_sequence)
                     .ok_or_else(|| invalid(path, format!("{pkey}.dimensions"), "missing"))?
                     .iter()
@@ -277,10 +326,9 @@ impl PlanningScene {
         }
         let mut allowed_pairs = Vec::new();
         let mut allowed_always = Vec::new();
-        if let Some(acm) = doc.get("allowed_collision_matrix").filter(|v| !v.is_null()) {
+        if let Some(acm) = get(&doc, "allowed_collision_matrix").filter(|v| !v.is_null()) {
             let strings = |key: &str| -> Result<Vec<String>, GeometryError> {
-                Ok(acm
-                    .get(key)
+                Ok(get(acm, key)
                     .and_then(Value::as_sequence)
                     .map(|s| {
                         s.iter()
@@ -290,8 +338,7 @@ impl PlanningScene {
                     .unwrap_or_default())
             };
             let names = strings("entry_names")?;
-            let rows = acm
-                .get("entry_values")
+            let rows = get(acm, "entry_values")
                 .and_then(Value::as_sequence)
                 .cloned()
                 .unwrap_or_default();
@@ -303,8 +350,7 @@ impl PlanningScene {
                 ));
             }
             for (i, row) in rows.iter().enumerate() {
-                let enabled = row
-                    .get("enabled")
+                let enabled = get(row, "enabled")
                     .and_then(Value::as_sequence)
                     .ok_or_else(|| {
                         invalid(
@@ -327,8 +373,7 @@ impl PlanningScene {
                 }
             }
             let dnames = strings("default_entry_names")?;
-            let dvalues = acm
-                .get("default_entry_values")
+            let dvalues = get(acm, "default_entry_values")
                 .and_then(Value::as_sequence)
                 .cloned()
                 .unwrap_or_default();
@@ -433,7 +478,7 @@ fn enumerate_bools(
             None => Err(invalid(
                 path,
                 format!("allowed_collision_matrix.entry_values[{row}].enabled[{j}]"),
-                format!("{x:?} is not a boolean"),
+                format!("{} is not a boolean", describe(x)),
             )),
         })
         .collect()

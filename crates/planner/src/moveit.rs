@@ -13,7 +13,7 @@
 //! rather than silently dropped. Other MoveIt fields are ignored.
 
 use evade_kinematics::Joints;
-use serde_yaml::Value;
+use saphyr::{LoadableYamlNode, Scalar, Yaml};
 
 use crate::PlanError;
 
@@ -75,13 +75,17 @@ fn err(message: impl Into<String>) -> PlanError {
     }
 }
 
-fn get<'a>(v: &'a Value, key: &str) -> Option<&'a Value> {
-    v.as_mapping().and_then(|m| m.get(key))
+/// A YAML node (`saphyr`'s borrowed tree over the input text).
+type Value<'a> = Yaml<'a>;
+
+fn get<'a, 'i>(v: &'a Value<'i>, key: &str) -> Option<&'a Value<'i>> {
+    v.as_mapping_get(key)
 }
 
 fn number(v: &Value, what: &str) -> Result<f64, PlanError> {
     let x = v
-        .as_f64()
+        .as_floating_point()
+        .or_else(|| v.as_integer().map(|i| i as f64))
         .ok_or_else(|| err(format!("{what} is not a number: {}", short(v))))?;
     if !x.is_finite() {
         return Err(err(format!("{what} = {x} is not finite")));
@@ -90,18 +94,28 @@ fn number(v: &Value, what: &str) -> Result<f64, PlanError> {
 }
 
 fn short(v: &Value) -> String {
-    let s = serde_yaml::to_string(v).unwrap_or_default();
-    let s = s.trim();
+    let s = match v {
+        Yaml::Value(Scalar::Null) => "null".to_string(),
+        Yaml::Value(Scalar::Boolean(b)) => b.to_string(),
+        Yaml::Value(Scalar::Integer(i)) => i.to_string(),
+        Yaml::Value(Scalar::FloatingPoint(x)) => x.to_string(),
+        Yaml::Value(Scalar::String(s)) => format!("\"{s}\""),
+        Yaml::Sequence(s) => format!("a list of {}", s.len()),
+        Yaml::Mapping(_) => "a mapping".to_string(),
+        Yaml::Tagged(tag, _) => format!("a value tagged `{tag}`"),
+        Yaml::Representation(s, ..) => format!("`{s}`"),
+        Yaml::Alias(_) | Yaml::BadValue => "an unresolved value".to_string(),
+    };
     if s.chars().count() > 60 {
         format!("{}…", s.chars().take(60).collect::<String>())
     } else {
-        s.to_string()
+        s
     }
 }
 
 fn optional_number(v: &Value, key: &str) -> Result<Option<f64>, PlanError> {
     match get(v, key) {
-        None | Some(Value::Null) => Ok(None),
+        None | Some(Yaml::Value(Scalar::Null)) => Ok(None),
         Some(x) => number(x, key).map(Some),
     }
 }
@@ -112,7 +126,14 @@ pub fn parse_motion_plan_request(
     joint_names: &[String; 6],
 ) -> Result<MotionPlanRequest, PlanError> {
     let text = std::str::from_utf8(bytes).map_err(|e| err(format!("not UTF-8: {e}")))?;
-    let doc: Value = serde_yaml::from_str(text).map_err(|e| err(format!("not YAML: {e}")))?;
+    let docs = Yaml::load_from_str(text).map_err(|e| err(format!("not YAML: {e}")))?;
+    if docs.len() > 1 {
+        return Err(err(format!(
+            "{} YAML documents, expected one MotionPlanRequest",
+            docs.len()
+        )));
+    }
+    let doc = docs.into_iter().next().unwrap_or(Yaml::Value(Scalar::Null));
     if !doc.is_mapping() {
         return Err(err("expected a mapping (a MotionPlanRequest)"));
     }
@@ -120,7 +141,7 @@ pub fn parse_motion_plan_request(
         .or_else(|| get(&doc, "request"))
         .unwrap_or(&doc);
     let start = match get(req, "start_state").and_then(|s| get(s, "joint_state")) {
-        None | Some(Value::Null) => None,
+        None | Some(Yaml::Value(Scalar::Null)) => None,
         Some(js) => {
             let names = get(js, "name")
                 .and_then(Value::as_sequence)

@@ -92,3 +92,17 @@ fn bad_planning_scenes_name_the_key() {
     );
     check("world: [", &["ps.yaml"]);
 }
+
+#[test]
+fn deeply_nested_yaml_does_not_overflow() {
+    // A valid document nested far deeper than any scene: refused by the YAML parser's nesting
+    // limit (a few hundred levels) with the file named, never a stack overflow.
+    for depth in [1_000, 100_000] {
+        let text = format!("world: {}{}", "[".repeat(depth), "]".repeat(depth));
+        let err = PlanningScene::parse(&text, "deep.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("deep.yaml"), "{err}");
+        assert!(err.contains("recursion limit"), "{err}");
+    }
+}
