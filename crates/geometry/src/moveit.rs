@@ -8,8 +8,10 @@
 //! each primitive's pose is `object pose × primitive pose`. Positions are `{x, y, z}` maps or
 //! `[x, y, z]` lists, orientations `{x, y, z, w}` or `[x, y, z, w]` (quaternions must be unit).
 //! An object with several primitives becomes objects `id/0`, `id/1`, ….
-//! `allowed_collision_matrix` (`entry_names`, `entry_values[].enabled`, and
-//! `default_entry_names`/`default_entry_values`) becomes link–object allowed contacts.
+//! `allowed_collision_matrix` (`entry_names`, `entry_values` as rows of booleans — the
+//! robowflex/MotionBenchMaker form — or as `- enabled: […]` entries — the `ros2 topic echo`
+//! form —, and `default_entry_names`/`default_entry_values`) becomes link–object allowed
+//! contacts.
 //! Other keys (robot state, colours, padding, …) are ignored. Meshes, planes, octomaps and
 //! cones are errors naming the object.
 
@@ -324,65 +326,8 @@ impl PlanningScene {
                 });
             }
         }
-        let mut allowed_pairs = Vec::new();
-        let mut allowed_always = Vec::new();
-        if let Some(acm) = get(&doc, "allowed_collision_matrix").filter(|v| !v.is_null()) {
-            let strings = |key: &str| -> Result<Vec<String>, GeometryError> {
-                Ok(get(acm, key)
-                    .and_then(Value::as_sequence)
-                    .map(|s| {
-                        s.iter()
-                            .map(|v| v.as_str().unwrap_or("").to_string())
-                            .collect()
-                    })
-                    .unwrap_or_default())
-            };
-            let names = strings("entry_names")?;
-            let rows = get(acm, "entry_values")
-                .and_then(Value::as_sequence)
-                .cloned()
-                .unwrap_or_default();
-            if rows.len() != names.len() {
-                return Err(invalid(
-                    path,
-                    "allowed_collision_matrix.entry_values",
-                    format!("{} rows for {} entry names", rows.len(), names.len()),
-                ));
-            }
-            for (i, row) in rows.iter().enumerate() {
-                let enabled = get(row, "enabled")
-                    .and_then(Value::as_sequence)
-                    .ok_or_else(|| {
-                        invalid(
-                            path,
-                            format!("allowed_collision_matrix.entry_values[{i}].enabled"),
-                            "missing",
-                        )
-                    })?;
-                if enabled.len() != names.len() {
-                    return Err(invalid(
-                        path,
-                        format!("allowed_collision_matrix.entry_values[{i}].enabled"),
-                        format!("{} values for {} entry names", enabled.len(), names.len()),
-                    ));
-                }
-                for (j, v) in enumerate_bools(path, i, enabled)? {
-                    if v && j > i {
-                        allowed_pairs.push((names[i].clone(), names[j].clone()));
-                    }
-                }
-            }
-            let dnames = strings("default_entry_names")?;
-            let dvalues = get(acm, "default_entry_values")
-                .and_then(Value::as_sequence)
-                .cloned()
-                .unwrap_or_default();
-            for (n, v) in dnames.iter().zip(&dvalues) {
-                if v.as_bool() == Some(true) {
-                    allowed_always.push(n.clone());
-                }
-            }
-        }
+        let (allowed_pairs, allowed_always) =
+            read_acm(path, get(&doc, "allowed_collision_matrix"))?;
         Ok(PlanningScene {
             name,
             objects,
@@ -466,22 +411,160 @@ impl PlanningScene {
     }
 }
 
-fn enumerate_bools(
-    path: &str,
-    row: usize,
-    v: &[Value],
-) -> Result<Vec<(usize, bool)>, GeometryError> {
-    v.iter()
+const ACM: &str = "allowed_collision_matrix";
+
+/// The matrix read: pairs allowed to touch, and names allowed to touch everything.
+type AllowedEntries = (Vec<(String, String)>, Vec<String>);
+
+/// A list of names at `ACM.key` (absent or null: empty).
+fn acm_names(path: &str, acm: &Value, key: &str) -> Result<Vec<String>, GeometryError> {
+    match get(acm, key) {
+        None | Some(Yaml::Value(Scalar::Null)) => Ok(Vec::new()),
+        Some(Yaml::Sequence(s)) => s
+            .iter()
+            .enumerate()
+            .map(|(i, v)| match v.as_str() {
+                Some(n) if !n.is_empty() => Ok(n.to_string()),
+                _ => Err(invalid(
+                    path,
+                    format!("{ACM}.{key}[{i}]"),
+                    format!("{} is not a link or object name", describe(v)),
+                )),
+            })
+            .collect(),
+        Some(other) => Err(invalid(
+            path,
+            format!("{ACM}.{key}"),
+            format!("{} is not a list of names", describe(other)),
+        )),
+    }
+}
+
+/// A list of booleans at `key` (the field's full name, for errors).
+fn bools(path: &str, key: &str, v: &Value) -> Result<Vec<bool>, GeometryError> {
+    let Some(s) = v.as_sequence() else {
+        return Err(invalid(
+            path,
+            key,
+            format!("{} is not a list of booleans", describe(v)),
+        ));
+    };
+    s.iter()
         .enumerate()
-        .map(|(j, x)| match x.as_bool() {
-            Some(b) => Ok((j, b)),
-            None => Err(invalid(
-                path,
-                format!("allowed_collision_matrix.entry_values[{row}].enabled[{j}]"),
-                format!("{} is not a boolean", describe(x)),
-            )),
+        .map(|(j, x)| {
+            x.as_bool().ok_or_else(|| {
+                invalid(
+                    path,
+                    format!("{key}[{j}]"),
+                    format!("{} is not a boolean", describe(x)),
+                )
+            })
         })
         .collect()
+}
+
+/// The allowed collision matrix: pairs allowed to touch and names allowed to touch anything.
+///
+/// Rows of `entry_values` come in two forms found in the wild, both read: plain lists of
+/// booleans (`- [false, true, …]`, as robowflex and MotionBenchMaker write them) and
+/// `moveit_msgs/AllowedCollisionEntry` mappings (`- enabled: [false, true, …]`, as
+/// `ros2 topic echo` prints them). Each row has one value per entry name. As in MoveIt's
+/// `AllowedCollisionMatrix(msg)`, which sets every `(i, j)` symmetrically in row order, the
+/// entry in the later row (`entry_values[max(i, j)][min(i, j)]`) decides a pair; the diagonal
+/// is ignored. `default_entry_values[k]` true allows `default_entry_names[k]` to touch
+/// everything.
+fn read_acm(path: &str, acm: Option<&Value>) -> Result<AllowedEntries, GeometryError> {
+    let mut pairs = Vec::new();
+    let mut always = Vec::new();
+    let Some(acm) = acm.filter(|v| !v.is_null()) else {
+        return Ok((pairs, always));
+    };
+    if !acm.is_mapping() {
+        return Err(invalid(
+            path,
+            ACM,
+            format!("{} is not a mapping", describe(acm)),
+        ));
+    }
+    let names = acm_names(path, acm, "entry_names")?;
+    let rows: &[Value] = match get(acm, "entry_values") {
+        None | Some(Yaml::Value(Scalar::Null)) => &[],
+        Some(Yaml::Sequence(s)) => s,
+        Some(other) => {
+            return Err(invalid(
+                path,
+                format!("{ACM}.entry_values"),
+                format!("{} is not a list of rows", describe(other)),
+            ));
+        }
+    };
+    if rows.len() != names.len() {
+        return Err(invalid(
+            path,
+            format!("{ACM}.entry_values"),
+            format!("{} rows for {} entry names", rows.len(), names.len()),
+        ));
+    }
+    let mut matrix = Vec::with_capacity(rows.len());
+    for (i, row) in rows.iter().enumerate() {
+        let key = format!("{ACM}.entry_values[{i}]");
+        let (key, values) = match row {
+            Yaml::Sequence(_) => (key.clone(), bools(path, &key, row)?),
+            Yaml::Mapping(_) => {
+                let key = format!("{key}.enabled");
+                let enabled = get(row, "enabled").ok_or_else(|| invalid(path, &key, "missing"))?;
+                (key.clone(), bools(path, &key, enabled)?)
+            }
+            other => {
+                return Err(invalid(
+                    path,
+                    key,
+                    format!(
+                        "{} is neither a list of booleans nor a mapping with `enabled`",
+                        describe(other)
+                    ),
+                ));
+            }
+        };
+        if values.len() != names.len() {
+            return Err(invalid(
+                path,
+                key,
+                format!("{} values for {} entry names", values.len(), names.len()),
+            ));
+        }
+        matrix.push(values);
+    }
+    for i in 0..names.len() {
+        for j in 0..i {
+            if matrix[i][j] {
+                pairs.push((names[j].clone(), names[i].clone()));
+            }
+        }
+    }
+    let dnames = acm_names(path, acm, "default_entry_names")?;
+    let dkey = format!("{ACM}.default_entry_values");
+    let dvalues = match get(acm, "default_entry_values") {
+        None | Some(Yaml::Value(Scalar::Null)) => Vec::new(),
+        Some(v) => bools(path, &dkey, v)?,
+    };
+    if dvalues.len() != dnames.len() {
+        return Err(invalid(
+            path,
+            dkey,
+            format!(
+                "{} values for {} default entry names",
+                dvalues.len(),
+                dnames.len()
+            ),
+        ));
+    }
+    for (n, v) in dnames.into_iter().zip(dvalues) {
+        if v {
+            always.push(n);
+        }
+    }
+    Ok((pairs, always))
 }
 
 /// Reads a MoveIt `PlanningScene` YAML file.

@@ -362,6 +362,33 @@ goal_constraints:
         );
     }
 
+    /// MotionBenchMaker UR5 `box` request 1 as robowflex writes it (keys in any order,
+    /// gripper joints in the start state, zero scaling factors), read unchanged.
+    #[test]
+    #[allow(clippy::approx_constant)] // the file's own numbers (1.5707, 3.14), not π/2 and π
+    fn reads_motionbenchmaker_request() {
+        let path = std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../geometry/tests/data/motionbenchmaker/box_ur5/request0001.yaml"
+        ));
+        let r = read_motion_plan_request(path, &names()).unwrap();
+        assert_eq!(r.start, Some([1.57, -1.5707, 0.0, -1.5707, -1.57, 3.14]));
+        assert_eq!(
+            r.goals,
+            vec![[
+                -0.5967475061264721,
+                -0.7665678720674942,
+                1.373208815745217,
+                -2.184912337240673,
+                -1.563569777871108,
+                0.1145459363691259
+            ]]
+        );
+        assert_eq!(r.allowed_planning_time, Some(60.0));
+        assert_eq!(r.max_velocity_scaling_factor, Some(0.0));
+        assert_eq!(r.group_name.as_deref(), Some("manipulator"));
+    }
+
     #[test]
     fn fuzz_smoke() {
         use rand::{Rng, SeedableRng};

@@ -106,3 +106,150 @@ fn deeply_nested_yaml_does_not_overflow() {
         assert!(err.contains("recursion limit"), "{err}");
     }
 }
+
+/// The MotionBenchMaker UR5 `box` scene 1 (robowflex's layout: ACM rows as plain boolean
+/// lists, objects without headers, list positions), read unchanged.
+#[test]
+fn motionbenchmaker_scene_reads() {
+    let ps = read_planning_scene(&crate::data("motionbenchmaker/box_ur5/scene0001.yaml")).unwrap();
+    let ids: Vec<&str> = ps.objects.iter().map(|o| o.id.as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "Can1",
+            "base",
+            "side_back",
+            "side_cap",
+            "side_front",
+            "side_left",
+            "side_right"
+        ]
+    );
+    assert!(ps.objects.iter().all(|o| o.frame_id.is_empty()));
+    assert_eq!(
+        ps.objects[0].object.shape,
+        Shape::Cylinder {
+            height: 0.14,
+            radius: 0.03
+        }
+    );
+    // 20 entry names; the file's matrix is symmetric with 180 true entries off the diagonal.
+    assert_eq!(ps.allowed_pairs.len(), 90);
+    for pair in [
+        ("base_link", "shoulder_link"),
+        ("upper_arm_link", "forearm_link"),
+        ("forearm_link", "wrist_1_link"),
+        ("ee_link", "wrist_3_link"),
+    ] {
+        let (a, b) = (pair.0.to_string(), pair.1.to_string());
+        assert!(
+            ps.allowed_pairs.contains(&(a.clone(), b.clone()))
+                || ps.allowed_pairs.contains(&(b, a)),
+            "{pair:?} not allowed"
+        );
+    }
+    assert!(
+        !ps.allowed_pairs
+            .iter()
+            .any(|(a, b)| (a == "base_link" && b == "upper_arm_link")
+                || (a == "upper_arm_link" && b == "base_link"))
+    );
+    assert!(ps.allowed_always.is_empty());
+    // On a plain UR5 (no gripper links): the objects come into the base frame and the scene
+    // builds; the gripper entries of the matrix name no link and are dropped.
+    let scene = ps
+        .to_scene(RobotSpec::ur(RobotModel::builtin("ur5").unwrap()))
+        .unwrap();
+    assert_eq!(scene.objects.len(), 7);
+    CollisionWorld::new(&scene).unwrap();
+}
+
+/// Both forms of `entry_values` rows mean the same matrix; defaults allow a name everywhere.
+#[test]
+fn acm_row_forms_and_defaults() {
+    let objects = "world:\n  collision_objects:\n    - id: box\n      primitives: [{type: box, dimensions: [0.1, 0.1, 0.1]}]\n      primitive_poses: [{position: [1, 0, 0]}]\n";
+    let rows = format!(
+        "{objects}allowed_collision_matrix:\n  entry_names: [base_link, box, wrist_3_link]\n  entry_values:\n    - [false, true, false]\n    - [true, false, false]\n    - [false, false, false]\n  default_entry_names: [box, wrist_3_link]\n  default_entry_values: [false, true]\n"
+    );
+    let enabled = format!(
+        "{objects}allowed_collision_matrix:\n  entry_names: [base_link, box, wrist_3_link]\n  entry_values:\n    - enabled: [false, true, false]\n    - {{enabled: [true, false, false]}}\n    - enabled: [false, false, false]\n  default_entry_names: [box, wrist_3_link]\n  default_entry_values: [false, true]\n"
+    );
+    let a = PlanningScene::parse(&rows, "rows.yaml").unwrap();
+    let b = PlanningScene::parse(&enabled, "enabled.yaml").unwrap();
+    assert_eq!(a, b);
+    assert_eq!(
+        a.allowed_pairs,
+        [("base_link".to_string(), "box".to_string())]
+    );
+    assert_eq!(a.allowed_always, ["wrist_3_link"]);
+    let scene = a.to_scene(RobotSpec::ur(RobotModel::ur3())).unwrap();
+    assert!(
+        scene
+            .allowed_contacts
+            .contains(&("base_link".into(), "box".into()))
+    );
+    assert!(
+        scene
+            .allowed_contacts
+            .contains(&("wrist_3_link".into(), "box".into()))
+    );
+
+    let check = |text: String, expected: &[&str]| {
+        let err = PlanningScene::parse(&text, "acm.yaml")
+            .unwrap_err()
+            .to_string();
+        for e in expected {
+            assert!(err.contains(e), "`{err}` lacks `{e}`");
+        }
+    };
+    check(
+        rows.replace("- [true, false, false]", "- [true, false]"),
+        &["acm.yaml", "entry_values[1]", "2 values for 3 entry names"],
+    );
+    check(
+        rows.replace("- [true, false, false]", "- [true, maybe, false]"),
+        &["entry_values[1][1]", "\"maybe\" is not a boolean"],
+    );
+    check(
+        rows.replace("- [true, false, false]", "- true"),
+        &[
+            "entry_values[1]",
+            "neither a list of booleans nor a mapping",
+        ],
+    );
+    check(
+        enabled.replace(
+            "- {enabled: [true, false, false]}",
+            "- {allowed: [true, false, false]}",
+        ),
+        &["entry_values[1].enabled", "missing"],
+    );
+    check(
+        rows.replace("    - [false, false, false]\n", ""),
+        &[
+            "allowed_collision_matrix.entry_values",
+            "2 rows for 3 entry names",
+        ],
+    );
+    check(
+        rows.replace(
+            "default_entry_values: [false, true]",
+            "default_entry_values: [false]",
+        ),
+        &["default_entry_values", "1 values for 2 default entry names"],
+    );
+    check(
+        rows.replace(
+            "default_entry_values: [false, true]",
+            "default_entry_values: [false, 1]",
+        ),
+        &["default_entry_values[1]", "1 is not a boolean"],
+    );
+    check(
+        rows.replace(
+            "entry_names: [base_link, box, wrist_3_link]",
+            "entry_names: [base_link, 7, wrist_3_link]",
+        ),
+        &["entry_names[1]", "7 is not a link or object name"],
+    );
+}
