@@ -1,10 +1,33 @@
-//! A small raster plotter: line charts (axes, "nice" numeric ticks, grid, legend, dashed
-//! reference lines) and horizontal bar charts (linear or logarithmic), plus the three charts
-//! the report shows — joint angles, joint speeds with their limits, and stage timings.
+//! The report's charts, drawn with `plotters` (bitmap backend; text through
+//! [`crate::backend::ChartBackend`], supersampled, the embedded DejaVu Sans): line charts (axes with "nice" ticks, grid, a legend beside the plot,
+//! dashed reference lines labelled in place, a footnote) and horizontal bar charts (linear or
+//! logarithmic), plus the three charts the report shows — joint angles, joint speeds with
+//! their limits, and stage timings.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
 
 use crate::ReportError;
-use crate::font::{TextDirection, text_height, text_width};
-use crate::raster::{Rect, Rgb, RgbImage, Stroke};
+use crate::backend::{ChartBackend, SCALE, downsample};
+use crate::raster::{Rgb, RgbImage};
+
+/// The family name the charts ask for; [`ChartBackend`] draws every text in the embedded DejaVu
+/// Sans whatever the name.
+const FONT: &str = "sans-serif";
+
+/// Stroke pattern of a line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Stroke {
+    /// A continuous line.
+    Solid,
+    /// Dashes of `on` pixels separated by gaps of `off` pixels.
+    Dashed {
+        /// Dash length in pixels.
+        on: f64,
+        /// Gap length in pixels.
+        off: f64,
+    },
+}
 
 /// Default chart size: readable when shown at its natural size in the report.
 pub const DEFAULT_SIZE: (usize, usize) = (900, 500);
@@ -26,10 +49,84 @@ const GRID: Rgb = Rgb([228, 228, 228]);
 const ZERO_LINE: Rgb = Rgb([170, 170, 170]);
 const LIMIT: Rgb = Rgb([200, 30, 30]);
 
-/// Text scale of tick labels, legend and axis titles (5×8 font → 10×16 pixels).
-const TEXT: usize = 2;
-/// Text scale of chart titles.
-const TITLE: usize = 3;
+/// Font size (pixels) of tick labels, legend entries, notes.
+const TEXT: f64 = 16.0;
+/// Font size of axis titles.
+const AXIS: f64 = 17.0;
+/// Font size of chart titles.
+const TITLE: f64 = 24.0;
+
+fn color(c: Rgb) -> RGBColor {
+    RGBColor(c.0[0], c.0[1], c.0[2])
+}
+
+/// Plotters draws on the [`SCALE`]× finer canvas; every length in chart pixels goes through
+/// `px`.
+const fn px(v: i32) -> i32 {
+    v * SCALE as i32
+}
+
+/// `px` for sizes.
+const fn pxu(v: u32) -> u32 {
+    v * SCALE
+}
+
+/// A text style of `size` chart pixels.
+fn font(size: f64, c: Rgb) -> TextStyle<'static> {
+    (FONT, size * f64::from(SCALE)).into_font().color(&color(c))
+}
+
+/// A line style `width` chart pixels wide.
+fn line(c: Rgb, width: u32) -> ShapeStyle {
+    color(c).stroke_width(pxu(width.max(1)))
+}
+
+fn draw_error<E: std::error::Error + Send + Sync>(
+    what: &str,
+) -> impl Fn(DrawingAreaErrorKind<E>) -> ReportError + '_ {
+    move |e| ReportError::InvalidChart(format!("{what}: drawing failed: {e}"))
+}
+
+/// Renders `draw` into a fresh white `size` image.
+fn render_with(
+    title: &str,
+    size: (usize, usize),
+    draw: impl FnOnce(&DrawingArea<ChartBackend<'_>, Shift>) -> Result<(), ReportError>,
+) -> Result<RgbImage, ReportError> {
+    let font = crate::backend::font()?;
+    let (w, h) = size;
+    let k = SCALE as usize;
+    let mut fine = vec![255u8; w * k * h * k * 3];
+    {
+        let root = ChartBackend::new(&mut fine, (w as u32, h as u32), font).into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(draw_error(title))?;
+    }
+    RgbImage::from_rgb(w, h, downsample(&fine, w, h))
+}
+
+/// Width in pixels of `text` at font size `size` (an estimate when the font is unavailable).
+fn text_px<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, text: &str, size: f64) -> u32 {
+    area.estimate_text_size(text, &font(size, INK))
+        .map(|(w, _)| w)
+        .unwrap_or((text.chars().count() as f64 * size * 0.6) as u32)
+}
+
+/// `points` split into runs of finite points (a non-finite point breaks the line).
+fn finite_runs(points: &[(f64, f64)]) -> Vec<Vec<(f64, f64)>> {
+    let mut runs = vec![Vec::new()];
+    for p in points {
+        if p.0.is_finite() && p.1.is_finite() {
+            if let Some(run) = runs.last_mut() {
+                run.push(*p);
+            }
+        } else if runs.last().is_some_and(|r| !r.is_empty()) {
+            runs.push(Vec::new());
+        }
+    }
+    runs.retain(|r| !r.is_empty());
+    runs
+}
 
 /// One polyline of a line chart.
 #[derive(Clone, Debug, PartialEq)]
@@ -146,26 +243,6 @@ fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
         })
 }
 
-/// Draws `title` centred at the top, at the title scale if it fits, smaller otherwise.
-fn draw_title(image: &mut RgbImage, title: &str) {
-    let width = image.width() as f64;
-    let scale = if text_width(title, TITLE) as f64 <= width - 20.0 {
-        TITLE
-    } else {
-        TEXT
-    };
-    let w = text_width(title, scale) as f64;
-    let y = 16 + (text_height(TITLE) - text_height(scale)) as i64 / 2;
-    image.draw_text(
-        ((width - w) / 2.0).max(4.0) as i64,
-        y,
-        title,
-        scale,
-        INK,
-        TextDirection::Horizontal,
-    );
-}
-
 fn check_size(size: (usize, usize), what: &str) -> Result<(), ReportError> {
     if size.0 < 200 || size.1 < 150 || size.0 > 8000 || size.1 > 8000 {
         return Err(ReportError::InvalidChart(format!(
@@ -184,7 +261,6 @@ impl LineChart {
     /// point.
     pub fn render(&self) -> Result<RgbImage, ReportError> {
         check_size(self.size, &self.title)?;
-        let (width, height) = self.size;
         let Some((x_lo, x_hi)) = finite_range(
             self.series
                 .iter()
@@ -221,201 +297,157 @@ impl LineChart {
         );
         let (_, y_ticks) = nice_ticks(y_lo, y_hi, 6);
         let (x_step, x_ticks) = nice_ticks(x_lo, x_hi, 8);
-        let y_labels: Vec<String> = y_ticks.iter().map(|v| format_tick(*v, y_step)).collect();
-
-        let line_h = text_height(TEXT) as f64;
-        let label_w = y_labels
-            .iter()
-            .map(|l| text_width(l, TEXT))
-            .max()
-            .unwrap_or(0) as f64;
-        let legend_w = self
-            .series
-            .iter()
-            .map(|s| text_width(&s.name, TEXT))
-            .max()
-            .map_or(0.0, |w| w as f64 + 48.0);
-        let footnote_h = if self.footnote.is_some() {
-            line_h + 6.0
-        } else {
-            0.0
-        };
-        let plot = Rect {
-            x0: 10.0 + line_h + 12.0 + label_w + 8.0,
-            y0: 16.0 + text_height(TITLE) as f64 + 14.0,
-            x1: width as f64 - legend_w - 16.0,
-            y1: height as f64 - (8.0 + line_h + 10.0 + line_h + 10.0) - footnote_h,
-        };
-        if plot.width() < 50.0 || plot.height() < 50.0 {
-            return Err(ReportError::InvalidChart(format!(
-                "{}: {}×{} leaves no room for the plot",
-                self.title, width, height
-            )));
-        }
-        let to_px = |x: f64| plot.x0 + (x - x_lo) / (x_hi - x_lo) * plot.width();
-        let to_py = |y: f64| plot.y1 - (y - y_lo) / (y_hi - y_lo) * plot.height();
-
-        let mut image = RgbImage::filled(width, height, BACKGROUND);
-        draw_title(&mut image, &self.title);
-        // Grid and ticks.
-        for (tick, label) in y_ticks.iter().zip(&y_labels) {
-            let py = to_py(*tick).round() as i64;
-            let color = if tick.abs() < y_step * 1e-6 {
-                ZERO_LINE
-            } else {
-                GRID
+        let title = self.title.as_str();
+        render_with(title, self.size, |root| {
+            let err = draw_error(title);
+            root.fill(&color(BACKGROUND)).map_err(&err)?;
+            let root = root.titled(title, font(TITLE, INK)).map_err(&err)?;
+            let root = match &self.footnote {
+                Some(note) => {
+                    let h = root.dim_in_pixel().1;
+                    let (main, foot) = root.split_vertically(h.saturating_sub(pxu(28)));
+                    foot.draw(&Text::new(note.clone(), (px(12), px(4)), font(TEXT, MUTED)))
+                        .map_err(&err)?;
+                    main
+                }
+                None => root,
             };
-            image.fill_rect(plot.x0 as i64, py, plot.width() as i64, 1, color);
-            image.fill_rect(plot.x0 as i64 - 5, py, 5, 1, INK);
-            let w = text_width(label, TEXT) as i64;
-            image.draw_text(
-                plot.x0 as i64 - 8 - w,
-                py - (7 * TEXT as i64) / 2,
-                label,
-                TEXT,
-                INK,
-                TextDirection::Horizontal,
-            );
-        }
-        for tick in &x_ticks {
-            let px = to_px(*tick).round() as i64;
-            image.fill_rect(px, plot.y0 as i64, 1, plot.height() as i64, GRID);
-            image.fill_rect(px, plot.y1 as i64, 1, 5, INK);
-            let label = format_tick(*tick, x_step);
-            let w = text_width(&label, TEXT) as i64;
-            image.draw_text(
-                px - w / 2,
-                plot.y1 as i64 + 8,
-                &label,
-                TEXT,
-                INK,
-                TextDirection::Horizontal,
-            );
-        }
-        image.stroke_rect(
-            plot.x0 as i64,
-            plot.y0 as i64,
-            plot.width() as i64 + 1,
-            plot.height() as i64 + 1,
-            INK,
-        );
-        // Axis titles.
-        let xw = text_width(&self.x_label, TEXT) as f64;
-        image.draw_text(
-            (plot.x0 + (plot.width() - xw) / 2.0) as i64,
-            (plot.y1 + 8.0 + line_h + 10.0) as i64,
-            &self.x_label,
-            TEXT,
-            INK,
-            TextDirection::Horizontal,
-        );
-        let yw = text_width(&self.y_label, TEXT) as f64;
-        image.draw_text(
-            10,
-            (plot.y0 + (plot.height() + yw) / 2.0) as i64,
-            &self.y_label,
-            TEXT,
-            INK,
-            TextDirection::Up,
-        );
-        if let Some(note) = &self.footnote {
-            image.draw_text(
-                10,
-                height as i64 - line_h as i64 - 6,
-                note,
-                TEXT,
-                MUTED,
-                TextDirection::Horizontal,
-            );
-        }
-        // Reference lines, then data on top.
-        let clip = Rect {
-            x0: plot.x0 + 1.0,
-            y0: plot.y0 + 1.0,
-            x1: plot.x1,
-            y1: plot.y1,
-        };
-        for line in &self.reference_lines {
-            let py = to_py(line.y).round() + 0.5;
-            image.stroke_polyline(
-                &[(plot.x0, py), (plot.x1, py)],
-                1.5,
-                line.color,
-                line.stroke,
-                clip,
-            );
-        }
-        for series in &self.series {
-            let points: Vec<(f64, f64)> = series
-                .points
+            // The legend goes in a column right of the plot, never over the data.
+            let legend_w = self
+                .series
                 .iter()
-                .map(|&(x, y)| (to_px(x), to_py(y)))
-                .collect();
-            image.stroke_polyline(&points, series.width, series.color, series.stroke, clip);
-        }
-        // Reference labels on top of the data, each on a white box, shifted left past any
-        // label already placed that it would overlap.
-        let mut placed: Vec<(f64, f64, f64, f64)> = Vec::new();
-        for line in self.reference_lines.iter().filter(|l| !l.label.is_empty()) {
-            let py = to_py(line.y).round() + 0.5;
-            let w = text_width(&line.label, TEXT) as f64 + 4.0;
-            // Above the line if there is room inside the plot, else below it.
-            let above = py - line_h - 3.0;
-            let ty = if above > plot.y0 { above } else { py + 4.0 };
-            let mut right = plot.x1 - 4.0;
-            while let Some(other) = placed.iter().find(|(x0, y0, x1, y1)| {
-                right - w < *x1 && right > *x0 && ty < *y1 && ty + line_h > *y0
-            }) {
-                right = other.0 - 12.0;
+                .map(|s| text_px(&root, &s.name, TEXT))
+                .max()
+                .map_or(0, |w| w + pxu(52));
+            let (plot_area, legend) =
+                root.split_horizontally(root.dim_in_pixel().0.saturating_sub(legend_w));
+            let y_label_w = y_ticks
+                .iter()
+                .map(|v| text_px(&root, &format_tick(*v, y_step), TEXT))
+                .max()
+                .unwrap_or(0)
+                + pxu(14);
+            let mut chart = ChartBuilder::on(&plot_area)
+                .margin_left(pxu(10))
+                .margin_right(pxu(14))
+                .margin_top(pxu(8))
+                .x_label_area_size(pxu(52))
+                .y_label_area_size(y_label_w + pxu(30))
+                .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)
+                .map_err(&err)?;
+            let x_fmt = |v: &f64| format_tick(*v, x_step);
+            let y_fmt = |v: &f64| format_tick(*v, y_step);
+            chart
+                .configure_mesh()
+                .bold_line_style(line(GRID, 1))
+                .light_line_style(TRANSPARENT)
+                .axis_style(line(INK, 1))
+                .set_all_tick_mark_size(px(5))
+                .x_labels(x_ticks.len().max(2))
+                .y_labels(y_ticks.len().max(2))
+                .x_desc(self.x_label.as_str())
+                .y_desc(self.y_label.as_str())
+                .x_label_formatter(&x_fmt)
+                .y_label_formatter(&y_fmt)
+                .label_style(font(TEXT, INK))
+                .axis_desc_style(font(AXIS, INK))
+                .draw()
+                .map_err(&err)?;
+            if y_lo < 0.0 && y_hi > 0.0 {
+                chart
+                    .draw_series(LineSeries::new(
+                        [(x_lo, 0.0), (x_hi, 0.0)],
+                        line(ZERO_LINE, 1),
+                    ))
+                    .map_err(&err)?;
             }
-            if right - w < plot.x0 {
-                continue;
+            for series in &self.series {
+                let style = line(series.color, series.width.round().max(1.0) as u32);
+                for run in finite_runs(&series.points) {
+                    draw_line(&mut chart, run, style, series.stroke).map_err(&err)?;
+                }
             }
-            placed.push((right - w, ty, right, ty + line_h));
-            image.fill_rect(
-                (right - w) as i64,
-                ty as i64 - 1,
-                w as i64,
-                line_h as i64,
-                BACKGROUND,
-            );
-            image.draw_text(
-                (right - w + 2.0) as i64,
-                ty as i64,
-                &line.label,
-                TEXT,
-                line.color,
-                TextDirection::Horizontal,
-            );
-        }
-        // Legend.
-        let mut ly = plot.y0 + 4.0;
-        let lx = plot.x1 + 14.0;
-        for series in &self.series {
-            let mid = ly + (7 * TEXT) as f64 / 2.0;
-            image.stroke_polyline(
-                &[(lx, mid), (lx + 26.0, mid)],
-                series.width.max(2.0),
-                series.color,
-                series.stroke,
-                Rect {
-                    x0: 0.0,
-                    y0: 0.0,
-                    x1: width as f64,
-                    y1: height as f64,
-                },
-            );
-            image.draw_text(
-                (lx + 34.0) as i64,
-                ly as i64,
-                &series.name,
-                TEXT,
-                INK,
-                TextDirection::Horizontal,
-            );
-            ly += line_h + 8.0;
-        }
-        Ok(image)
+            for r in &self.reference_lines {
+                let style = line(r.color, 2);
+                draw_line(&mut chart, vec![(x_lo, r.y), (x_hi, r.y)], style, r.stroke)
+                    .map_err(&err)?;
+            }
+            // Reference labels at the right end, just above their line, each on a white box,
+            // shifted left past any label already placed that it would overlap.
+            let mut placed: Vec<(i32, i32, i32)> = Vec::new();
+            for line in self.reference_lines.iter().filter(|l| !l.label.is_empty()) {
+                let (px_right, py) = chart.backend_coord(&(x_hi, line.y));
+                let w = text_px(&root, &line.label, TEXT) as i32 + px(6);
+                let top = py - px(20);
+                let mut right = px_right - px(4);
+                while let Some(&(x0, _, _)) = placed
+                    .iter()
+                    .find(|(x0, x1, y)| (y - top).abs() < px(20) && right > *x0 && right - w < *x1)
+                {
+                    right = x0 - px(8);
+                }
+                placed.push((right - w, right, top));
+                let area = chart.plotting_area().strip_coord_spec();
+                let (ox, oy) = area.get_base_pixel();
+                let (bx, by) = (right - w - ox, top - oy);
+                area.draw(&Rectangle::new(
+                    [(bx, by), (bx + w, by + px(18))],
+                    color(BACKGROUND).mix(0.85).filled(),
+                ))
+                .map_err(&err)?;
+                area.draw(&Text::new(
+                    line.label.clone(),
+                    (bx + px(3), by + px(1)),
+                    font(TEXT, line.color),
+                ))
+                .map_err(&err)?;
+            }
+            // Legend: a short line sample and the name per series.
+            for (i, series) in self.series.iter().enumerate() {
+                let y = px(40 + 26 * i as i32);
+                let style = line(series.color, 3);
+                legend
+                    .draw(&PathElement::new(
+                        vec![(px(6), y + px(9)), (px(34), y + px(9))],
+                        style,
+                    ))
+                    .map_err(&err)?;
+                legend
+                    .draw(&Text::new(
+                        series.name.clone(),
+                        (px(42), y),
+                        font(TEXT, INK),
+                    ))
+                    .map_err(&err)?;
+            }
+            Ok(())
+        })
+    }
+}
+
+/// Draws one polyline in data coordinates, solid or dashed.
+fn draw_line<'a, DB: DrawingBackend + 'a, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    points: Vec<(f64, f64)>,
+    style: ShapeStyle,
+    stroke: Stroke,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    match stroke {
+        Stroke::Solid => chart
+            .draw_series(LineSeries::new(points, style))
+            .map(|_| ()),
+        Stroke::Dashed { on, off } => chart
+            .draw_series(DashedLineSeries::new(
+                points,
+                pxu(on.max(1.0).round() as u32),
+                pxu(off.max(1.0).round() as u32),
+                style,
+            ))
+            .map(|_| ()),
     }
 }
 
@@ -715,12 +747,8 @@ pub fn timing_chart(title: &str, stages: &[TimingStage]) -> Result<RgbImage, Rep
         )));
     }
     let (width, _) = DEFAULT_SIZE;
-    let bar_h = 26.0;
-    let gap = 12.0;
-    let line_h = text_height(TEXT) as f64;
-    let top = 16.0 + text_height(TITLE) as f64 + 16.0 + line_h + 12.0;
-    let height = (top + stages.len() as f64 * (bar_h + gap) + 8.0 + line_h + 10.0 + line_h + 16.0)
-        .max(220.0) as usize;
+    let bar_pitch = 40.0;
+    let height = (40.0 + 34.0 + stages.len() as f64 * bar_pitch + 70.0).max(220.0) as usize;
     check_size((width, height), title)?;
 
     let ms: Vec<f64> = stages.iter().map(|s| s.seconds * 1e3).collect();
@@ -731,147 +759,159 @@ pub fn timing_chart(title: &str, stages: &[TimingStage]) -> Result<RgbImage, Rep
         .filter(|v| *v > 0.0)
         .fold(f64::INFINITY, f64::min);
     let logarithmic = max > 0.0 && min_positive.is_finite() && max / min_positive > 30.0;
-
-    let name_w = stages
-        .iter()
-        .map(|s| text_width(&s.name, TEXT))
-        .max()
-        .unwrap_or(0) as f64;
-    let value_w = stages
-        .iter()
-        .map(|s| text_width(&format_duration(s.seconds), TEXT))
-        .max()
-        .unwrap_or(0) as f64;
-    let plot = Rect {
-        x0: 16.0 + name_w + 10.0,
-        y0: top,
-        x1: width as f64 - value_w - 24.0,
-        y1: top + stages.len() as f64 * (bar_h + gap),
-    };
-    // Axis mapping in milliseconds.
-    let (lo, hi, ticks, step): (f64, f64, Vec<f64>, f64) = if logarithmic {
-        let lo = 10f64.powf(min_positive.log10().floor());
-        let hi = 10f64.powf(max.log10().ceil());
-        let mut ticks = Vec::new();
-        let mut t = lo;
-        while t <= hi * 1.0001 {
-            ticks.push(t);
-            t *= 10.0;
+    let n = stages.len();
+    // Stage i sits in the band n-1-i .. n-i, so the first stage is at the top.
+    let band = |i: usize| n - 1 - i;
+    let name_of = |v: &SegmentValue<usize>| -> String {
+        match v {
+            SegmentValue::CenterOf(k) if *k < n => stages[n - 1 - k].name.clone(),
+            _ => String::new(),
         }
-        (lo, hi, ticks, 0.0)
-    } else {
-        let hi = if max > 0.0 { max * 1.05 } else { 1.0 };
-        let (step, ticks) = nice_ticks(0.0, hi, 6);
-        let hi = (hi / step).ceil() * step;
-        (0.0, hi, ticks, step)
     };
-    let to_px = |v: f64| {
-        let f = if logarithmic {
-            if v <= lo {
-                0.0
-            } else {
-                (v.log10() - lo.log10()) / (hi.log10() - lo.log10())
-            }
-        } else {
-            v / hi
-        };
-        plot.x0 + f.clamp(0.0, 1.0) * plot.width()
-    };
-
-    let mut image = RgbImage::filled(width, height, BACKGROUND);
-    draw_title(&mut image, title);
-    // Legend of the kinds present.
     let mut kinds: Vec<StageKind> = Vec::new();
     for s in stages {
         if !kinds.contains(&s.kind) {
             kinds.push(s.kind);
         }
     }
-    let mut lx = plot.x0;
-    let ly = 16.0 + text_height(TITLE) as f64 + 12.0;
-    for kind in kinds {
-        image.fill_rect(lx as i64, ly as i64, 14, 14, kind.color());
-        image.draw_text(
-            lx as i64 + 20,
-            ly as i64,
-            kind.name(),
-            TEXT,
-            INK,
-            TextDirection::Horizontal,
-        );
-        lx += 20.0 + text_width(kind.name(), TEXT) as f64 + 24.0;
-    }
-    for tick in &ticks {
-        let px = to_px(*tick).round() as i64;
-        image.fill_rect(px, plot.y0 as i64, 1, plot.height() as i64, GRID);
-        image.fill_rect(px, plot.y1 as i64, 1, 5, INK);
-        let label = if logarithmic {
-            format_tick(*tick, (*tick).min(1.0))
+    render_with(title, (width, height), |root| {
+        let err = draw_error(title);
+        root.fill(&color(BACKGROUND)).map_err(&err)?;
+        let root = root.titled(title, font(TITLE, INK)).map_err(&err)?;
+        let (legend, root) = root.split_vertically(px(30));
+        let name_w = stages
+            .iter()
+            .map(|s| text_px(&root, &s.name, TEXT))
+            .max()
+            .unwrap_or(0);
+        let value_w = stages
+            .iter()
+            .map(|s| text_px(&root, &format_duration(s.seconds), TEXT))
+            .max()
+            .unwrap_or(0);
+        let mut lx = name_w as i32 + px(24);
+        for kind in &kinds {
+            legend
+                .draw(&Rectangle::new(
+                    [(lx, px(6)), (lx + px(14), px(20))],
+                    color(kind.color()).filled(),
+                ))
+                .map_err(&err)?;
+            legend
+                .draw(&Text::new(
+                    kind.name(),
+                    (lx + px(20), px(4)),
+                    font(TEXT, INK),
+                ))
+                .map_err(&err)?;
+            lx += px(20) + text_px(&root, kind.name(), TEXT) as i32 + px(24);
+        }
+        let axis = if logarithmic {
+            "duration (ms, log scale)"
         } else {
-            format_tick(*tick, step)
+            "duration (ms)"
         };
-        let w = text_width(&label, TEXT) as i64;
-        image.draw_text(
-            px - w / 2,
-            plot.y1 as i64 + 8,
-            &label,
-            TEXT,
-            INK,
-            TextDirection::Horizontal,
-        );
-    }
-    image.fill_rect(
-        plot.x0 as i64,
-        plot.y1 as i64,
-        plot.width() as i64 + 1,
-        1,
-        INK,
-    );
-    image.fill_rect(plot.x0 as i64, plot.y0 as i64, 1, plot.height() as i64, INK);
-    for (i, (stage, v)) in stages.iter().zip(&ms).enumerate() {
-        let y = plot.y0 + gap / 2.0 + i as f64 * (bar_h + gap);
-        let end = to_px(*v);
-        image.fill_rect(
-            plot.x0 as i64 + 1,
-            y as i64,
-            (end - plot.x0).round() as i64,
-            bar_h as i64,
-            stage.kind.color(),
-        );
-        let text_y = (y + (bar_h - 7.0 * TEXT as f64) / 2.0) as i64;
-        let w = text_width(&stage.name, TEXT) as i64;
-        image.draw_text(
-            plot.x0 as i64 - 10 - w,
-            text_y,
-            &stage.name,
-            TEXT,
-            INK,
-            TextDirection::Horizontal,
-        );
-        image.draw_text(
-            end as i64 + 8,
-            text_y,
-            &format_duration(stage.seconds),
-            TEXT,
-            INK,
-            TextDirection::Horizontal,
-        );
-    }
-    let axis = if logarithmic {
-        "duration (ms, log scale)"
-    } else {
-        "duration (ms)"
-    };
-    let aw = text_width(axis, TEXT) as f64;
-    image.draw_text(
-        (plot.x0 + (plot.width() - aw) / 2.0) as i64,
-        (plot.y1 + 8.0 + line_h + 8.0) as i64,
-        axis,
-        TEXT,
-        INK,
-        TextDirection::Horizontal,
-    );
-    Ok(image)
+        // n segments, 0..=n-1 (an integer range is inclusive of its end in plotters).
+        let y_range = (0..n - 1).into_segmented();
+        let label_area = name_w + pxu(16);
+        let right = value_w + pxu(20);
+        let y_fmt = |v: &SegmentValue<usize>| name_of(v);
+        if logarithmic {
+            let lo = 10f64.powf(min_positive.log10().floor());
+            let hi = 10f64.powf(max.log10().ceil());
+            let mut chart = ChartBuilder::on(&root)
+                .margin_left(pxu(8))
+                .margin_right(right)
+                .x_label_area_size(pxu(52))
+                .y_label_area_size(label_area)
+                .build_cartesian_2d((lo..hi).log_scale(), y_range)
+                .map_err(&err)?;
+            let x_fmt = |v: &f64| format_tick(*v, v.min(1.0));
+            chart
+                .configure_mesh()
+                .disable_y_mesh()
+                .bold_line_style(line(GRID, 1))
+                .light_line_style(TRANSPARENT)
+                .axis_style(line(INK, 1))
+                .set_all_tick_mark_size(px(5))
+                .y_labels(n)
+                .x_desc(axis)
+                .x_label_formatter(&x_fmt)
+                .y_label_formatter(&y_fmt)
+                .label_style(font(TEXT, INK))
+                .axis_desc_style(font(AXIS, INK))
+                .draw()
+                .map_err(&err)?;
+            for (i, (stage, v)) in stages.iter().zip(&ms).enumerate() {
+                let end = v.max(lo);
+                let mut bar = Rectangle::new(
+                    [
+                        (lo, SegmentValue::Exact(band(i))),
+                        (end, SegmentValue::Exact(band(i) + 1)),
+                    ],
+                    color(stage.kind.color()).filled(),
+                );
+                bar.set_margin(pxu(7), pxu(7), 0, 0);
+                chart.plotting_area().draw(&bar).map_err(&err)?;
+                let (x, y) = chart.backend_coord(&(end, SegmentValue::CenterOf(band(i))));
+                let (ox, oy) = root.get_base_pixel();
+                root.draw(&Text::new(
+                    format_duration(stage.seconds),
+                    (x - ox + px(8), y - oy - px(10)),
+                    font(TEXT, INK),
+                ))
+                .map_err(&err)?;
+            }
+        } else {
+            let hi = if max > 0.0 { max * 1.05 } else { 1.0 };
+            let (step, ticks) = nice_ticks(0.0, hi, 6);
+            let hi = (hi / step).ceil() * step;
+            let mut chart = ChartBuilder::on(&root)
+                .margin_left(pxu(8))
+                .margin_right(right)
+                .x_label_area_size(pxu(52))
+                .y_label_area_size(label_area)
+                .build_cartesian_2d(0.0..hi, y_range)
+                .map_err(&err)?;
+            let x_fmt = |v: &f64| format_tick(*v, step);
+            chart
+                .configure_mesh()
+                .disable_y_mesh()
+                .bold_line_style(line(GRID, 1))
+                .light_line_style(TRANSPARENT)
+                .axis_style(line(INK, 1))
+                .set_all_tick_mark_size(px(5))
+                .x_labels(ticks.len().max(2))
+                .y_labels(n)
+                .x_desc(axis)
+                .x_label_formatter(&x_fmt)
+                .y_label_formatter(&y_fmt)
+                .label_style(font(TEXT, INK))
+                .axis_desc_style(font(AXIS, INK))
+                .draw()
+                .map_err(&err)?;
+            for (i, (stage, v)) in stages.iter().zip(&ms).enumerate() {
+                let mut bar = Rectangle::new(
+                    [
+                        (0.0, SegmentValue::Exact(band(i))),
+                        (*v, SegmentValue::Exact(band(i) + 1)),
+                    ],
+                    color(stage.kind.color()).filled(),
+                );
+                bar.set_margin(pxu(7), pxu(7), 0, 0);
+                chart.plotting_area().draw(&bar).map_err(&err)?;
+                let (x, y) = chart.backend_coord(&(*v, SegmentValue::CenterOf(band(i))));
+                let (ox, oy) = root.get_base_pixel();
+                root.draw(&Text::new(
+                    format_duration(stage.seconds),
+                    (x - ox + px(8), y - oy - px(10)),
+                    font(TEXT, INK),
+                ))
+                .map_err(&err)?;
+            }
+        }
+        Ok(())
+    })
 }
 
 #[cfg(test)]

@@ -9,7 +9,8 @@
 //!   the trajectory and the stage timings — plus the [`LatencyBudget`], draws the charts and
 //!   writes everything atomically (temporary file, then rename; `index.html` last).
 //! - Charts: [`joint_angle_chart`], [`joint_speed_chart`] (limits as dashed lines),
-//!   [`timing_chart`] (linear or log bars), on top of a general [`LineChart`].
+//!   [`timing_chart`] (linear or log bars), on top of a general [`LineChart`], drawn with
+//!   plotters.
 //! - Ghosted arm poses: [`compose_ghosts`] / [`render_ghosted_path`] composite renders of the
 //!   cell with the robot at poses along the path (start and goal opaque, ghosts translucent,
 //!   optionally cropped to the motion). The renders come from a caller-supplied closure (the camera crate's ray caster), so this
@@ -34,19 +35,23 @@
 //! # std::fs::remove_dir_all(&dir).unwrap();
 //! ```
 //!
-//! What it is not: no plotting or image library, no browser, no knowledge of robots beyond six
-//! joint values; it never perceives, plans or moves anything — it draws what it is given.
+//! What it is not: no browser, no knowledge of robots beyond six joint values; it never
+//! perceives, plans or moves anything — it draws what it is given.
 //!
-//! Design decision: everything is drawn by hand on an RGB buffer ([`RgbImage`]) with an
-//! embedded 5×8 bitmap font and encoded with the `png` crate alone. Plotting crates
-//! (plotters & co.) pull in font rasterisers, system font lookup or large dependency trees for
-//! what amounts to lines, rectangles and digits here; a few hundred lines give deterministic,
-//! dependency-light pictures that look the same on every machine.
+//! Drawing: the charts are `plotters` (bitmap backend only, default features off) on a canvas
+//! twice the chart's size, averaged down (anti-aliased lines), with text laid out by this
+//! crate's backend through `ab_glyph` in DejaVu Sans, which is compiled in (`fonts/`, with its
+//! licence): no system font lookup, the same picture on every machine. Plotters' own
+//! `ab_glyph` text is not used because in 0.3.7 it drops each glyph's side bearing (uneven
+//! letter gaps). Kept by hand, on purpose: [`RgbImage`] — the plain pixel buffer every picture
+//! travels in — with the per-pixel blend and crop that [`compose_ghosts`] needs (compositing
+//! renders by mask is not drawing; a drawing library adds nothing there), PNG encoding through
+//! the `png` crate and atomic writes.
 
 #![deny(missing_docs)]
 
+mod backend;
 mod chart;
-mod font;
 mod ghost;
 mod html;
 mod raster;
@@ -55,16 +60,15 @@ mod summary;
 use std::path::PathBuf;
 
 pub use chart::{
-    DEFAULT_SIZE, JOINT_COLORS, LineChart, ReferenceLine, Series, StageKind, TimingStage,
+    DEFAULT_SIZE, JOINT_COLORS, LineChart, ReferenceLine, Series, StageKind, Stroke, TimingStage,
     format_duration, format_tick, joint_angle_chart, joint_speed_chart, nice_ticks, timing_chart,
 };
-pub use font::{TextDirection, has_glyph, text_height, text_width};
 pub use ghost::{GhostStyle, PoseView, compose_ghosts, ghost_poses, render_ghosted_path};
 pub use html::{
     Figure, INDEX_FILE, JointLimits, LatencyBudget, LatencyStage, ReportPage, SUMMARY_FILE,
     SceneSection, TrajectoryData, WrittenReport, escape_html, slug, write_report,
 };
-pub use raster::{Rect, Rgb, RgbImage, Stroke, write_atomic};
+pub use raster::{Rgb, RgbImage, write_atomic};
 pub use summary::{Report, SceneSummary};
 
 /// Errors of this crate.

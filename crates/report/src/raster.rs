@@ -1,5 +1,7 @@
-//! RGB images and the few raster primitives the charts need: filled rectangles, anti-aliased
-//! thick polylines (solid or dashed, clipped to a rectangle), alpha blending and PNG encoding.
+//! RGB image buffers: the plain-data currency of the crate (camera frames, overlays, renders,
+//! charts), with the per-pixel operations the ghosted path pictures need (alpha blending,
+//! cropping), PNG encoding and atomic file writes. Drawing (lines, text, axes) is plotters'
+//! job, in [`crate::chart`].
 
 use std::io::Write;
 use std::path::Path;
@@ -25,45 +27,6 @@ impl Rgb {
         }
         Rgb(out)
     }
-}
-
-/// An axis-aligned pixel rectangle: `x0..x1` × `y0..y1` (end exclusive).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Rect {
-    /// Left edge.
-    pub x0: f64,
-    /// Top edge.
-    pub y0: f64,
-    /// Right edge (exclusive).
-    pub x1: f64,
-    /// Bottom edge (exclusive).
-    pub y1: f64,
-}
-
-impl Rect {
-    /// Width in pixels.
-    pub fn width(&self) -> f64 {
-        self.x1 - self.x0
-    }
-
-    /// Height in pixels.
-    pub fn height(&self) -> f64 {
-        self.y1 - self.y0
-    }
-}
-
-/// Stroke pattern of a polyline.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Stroke {
-    /// A continuous line.
-    Solid,
-    /// Dashes of `on` pixels separated by gaps of `off` pixels, measured along the line.
-    Dashed {
-        /// Dash length in pixels.
-        on: f64,
-        /// Gap length in pixels.
-        off: f64,
-    },
 }
 
 /// An 8-bit RGB image, rows top to bottom, 3 bytes per pixel — the plain-data currency of this
@@ -184,111 +147,6 @@ impl RgbImage {
         self.data[i..i + 3].copy_from_slice(&new.0);
     }
 
-    /// Fills the `w × h` rectangle whose top-left corner is (`x`, `y`), clipped to the image.
-    pub fn fill_rect(&mut self, x: i64, y: i64, w: i64, h: i64, color: Rgb) {
-        let x0 = x.clamp(0, self.width as i64) as usize;
-        let x1 = (x.saturating_add(w)).clamp(0, self.width as i64) as usize;
-        let y0 = y.clamp(0, self.height as i64) as usize;
-        let y1 = (y.saturating_add(h)).clamp(0, self.height as i64) as usize;
-        for row in y0..y1 {
-            let start = (row * self.width + x0) * 3;
-            let end = (row * self.width + x1) * 3;
-            for px in self.data[start..end].chunks_exact_mut(3) {
-                px.copy_from_slice(&color.0);
-            }
-        }
-    }
-
-    /// Draws a 1-pixel rectangle outline.
-    pub fn stroke_rect(&mut self, x: i64, y: i64, w: i64, h: i64, color: Rgb) {
-        self.fill_rect(x, y, w, 1, color);
-        self.fill_rect(x, y + h - 1, w, 1, color);
-        self.fill_rect(x, y, 1, h, color);
-        self.fill_rect(x + w - 1, y, 1, h, color);
-    }
-
-    /// Strokes the polyline through `points` (pixel coordinates, pixel centres at +0.5) with an
-    /// anti-aliased line `width` pixels wide, clipped to `clip`. Coverage is accumulated with
-    /// `max` over the whole polyline before blending, so joints between segments are not
-    /// darkened twice. Non-finite points break the line.
-    pub fn stroke_polyline(
-        &mut self,
-        points: &[(f64, f64)],
-        width: f64,
-        color: Rgb,
-        stroke: Stroke,
-        clip: Rect,
-    ) {
-        let segments = dash_segments(points, stroke);
-        if segments.is_empty() {
-            return;
-        }
-        let half = (width / 2.0).max(0.5);
-        let reach = half + 1.0;
-        // Work only inside the polyline's bounding box, clipped.
-        let (mut bx0, mut by0, mut bx1, mut by1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for ((ax, ay), (bx, by)) in &segments {
-            bx0 = bx0.min(ax.min(*bx));
-            by0 = by0.min(ay.min(*by));
-            bx1 = bx1.max(ax.max(*bx));
-            by1 = by1.max(ay.max(*by));
-        }
-        let cx0 = clip.x0.max(bx0 - reach).max(0.0).floor() as usize;
-        let cy0 = clip.y0.max(by0 - reach).max(0.0).floor() as usize;
-        let cx1 = (clip
-            .x1
-            .min(bx1 + reach)
-            .min(self.width as f64)
-            .ceil()
-            .max(0.0) as usize)
-            .min(self.width);
-        let cy1 = (clip
-            .y1
-            .min(by1 + reach)
-            .min(self.height as f64)
-            .ceil()
-            .max(0.0) as usize)
-            .min(self.height);
-        if cx0 >= cx1 || cy0 >= cy1 {
-            return;
-        }
-        let (cw, ch) = (cx1 - cx0, cy1 - cy0);
-        let mut coverage = vec![0f32; cw * ch];
-        for ((ax, ay), (bx, by)) in segments {
-            let x_lo = (ax.min(bx) - reach).floor().max(cx0 as f64) as usize;
-            let x_hi = ((ax.max(bx) + reach).ceil().max(0.0) as usize).min(cx1);
-            let y_lo = (ay.min(by) - reach).floor().max(cy0 as f64) as usize;
-            let y_hi = ((ay.max(by) + reach).ceil().max(0.0) as usize).min(cy1);
-            let (dx, dy) = (bx - ax, by - ay);
-            let len2 = dx * dx + dy * dy;
-            for py in y_lo..y_hi {
-                for px in x_lo..x_hi {
-                    let (qx, qy) = (px as f64 + 0.5, py as f64 + 0.5);
-                    let t = if len2 > 0.0 {
-                        (((qx - ax) * dx + (qy - ay) * dy) / len2).clamp(0.0, 1.0)
-                    } else {
-                        0.0
-                    };
-                    let (ex, ey) = (qx - (ax + t * dx), qy - (ay + t * dy));
-                    let distance = (ex * ex + ey * ey).sqrt();
-                    let c = (half + 0.5 - distance).clamp(0.0, 1.0) as f32;
-                    let cell = &mut coverage[(py - cy0) * cw + (px - cx0)];
-                    if c > *cell {
-                        *cell = c;
-                    }
-                }
-            }
-        }
-        for row in 0..ch {
-            for col in 0..cw {
-                let c = coverage[row * cw + col];
-                if c > 0.0 {
-                    self.blend_pixel((cx0 + col) as i64, (cy0 + row) as i64, color, c);
-                }
-            }
-        }
-    }
-
     /// Encodes the image as an 8-bit RGB PNG.
     ///
     /// # Errors
@@ -320,46 +178,6 @@ impl RgbImage {
     pub fn write_png(&self, path: &Path) -> Result<(), ReportError> {
         write_atomic(path, &self.to_png()?)
     }
-}
-
-/// Splits a polyline into the straight pieces to draw, applying the dash pattern along its
-/// arc length. Non-finite points break the line.
-fn dash_segments(points: &[(f64, f64)], stroke: Stroke) -> Vec<((f64, f64), (f64, f64))> {
-    let mut out = Vec::new();
-    let (on, off) = match stroke {
-        Stroke::Solid => (f64::INFINITY, 0.0),
-        Stroke::Dashed { on, off } => (on.max(0.5), off.max(0.0)),
-    };
-    let period = on + off;
-    let mut travelled = 0.0f64;
-    for pair in points.windows(2) {
-        let (a, b) = (pair[0], pair[1]);
-        if !(a.0.is_finite() && a.1.is_finite() && b.0.is_finite() && b.1.is_finite()) {
-            continue;
-        }
-        let length = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
-        if !on.is_finite() || length == 0.0 {
-            out.push((a, b));
-            continue;
-        }
-        let point_at = |s: f64| {
-            let t = s / length;
-            (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1))
-        };
-        let mut s = 0.0;
-        while s < length {
-            let phase = (travelled + s) % period;
-            if phase < on {
-                let end = (s + on - phase).min(length);
-                out.push((point_at(s), point_at(end)));
-                s = end;
-            } else {
-                s = (s + period - phase).min(length);
-            }
-        }
-        travelled += length;
-    }
-    out
 }
 
 /// Writes `bytes` to `path` atomically: a temporary sibling file, flushed, then renamed over
@@ -430,66 +248,6 @@ mod tests {
         assert_eq!((info.width, info.height), (7, 5));
         assert_eq!(info.color_type, png::ColorType::Rgb);
         assert_eq!(&buf[..info.buffer_size()], image.data());
-    }
-
-    #[test]
-    fn a_horizontal_line_covers_its_row_and_nothing_far_away() {
-        let mut image = RgbImage::filled(40, 20, Rgb::WHITE);
-        let clip = Rect {
-            x0: 0.0,
-            y0: 0.0,
-            x1: 40.0,
-            y1: 20.0,
-        };
-        image.stroke_polyline(
-            &[(5.0, 10.5), (35.0, 10.5)],
-            1.0,
-            Rgb::BLACK,
-            Stroke::Solid,
-            clip,
-        );
-        assert_eq!(image.pixel(20, 10), Some(Rgb::BLACK));
-        assert_eq!(image.pixel(20, 5), Some(Rgb::WHITE));
-        assert_eq!(image.pixel(2, 10), Some(Rgb::WHITE));
-    }
-
-    #[test]
-    fn dashes_leave_gaps_and_clipping_is_respected() {
-        let mut image = RgbImage::filled(60, 10, Rgb::WHITE);
-        let clip = Rect {
-            x0: 0.0,
-            y0: 0.0,
-            x1: 30.0,
-            y1: 10.0,
-        };
-        image.stroke_polyline(
-            &[(0.0, 5.5), (60.0, 5.5)],
-            1.0,
-            Rgb::BLACK,
-            Stroke::Dashed { on: 4.0, off: 4.0 },
-            clip,
-        );
-        assert_eq!(image.pixel(1, 5), Some(Rgb::BLACK));
-        assert_eq!(image.pixel(6, 5), Some(Rgb::WHITE), "gap between dashes");
-        assert_eq!(image.pixel(9, 5), Some(Rgb::BLACK));
-        assert_eq!(image.pixel(41, 5), Some(Rgb::WHITE), "outside the clip");
-    }
-
-    #[test]
-    fn dash_pattern_continues_across_vertices() {
-        let pieces = dash_segments(
-            &[(0.0, 0.0), (3.0, 0.0), (10.0, 0.0)],
-            Stroke::Dashed { on: 4.0, off: 4.0 },
-        );
-        // 0..3 (first vertex), 3..4, then the gap 4..8, then 8..10.
-        assert_eq!(
-            pieces,
-            vec![
-                ((0.0, 0.0), (3.0, 0.0)),
-                ((3.0, 0.0), (4.0, 0.0)),
-                ((8.0, 0.0), (10.0, 0.0))
-            ]
-        );
     }
 
     #[test]

@@ -2,20 +2,36 @@
 //! made-up but realistic pictures, a minimum-jerk trajectory, timings and a latency budget.
 
 use evade_report::{
-    Figure, GhostStyle, JointLimits, LatencyBudget, LatencyStage, PoseView, Rect, ReportPage, Rgb,
-    RgbImage, SceneSection, SceneSummary, StageKind, Stroke, TimingStage, TrajectoryData,
-    compose_ghosts, ghost_poses,
+    Figure, GhostStyle, JointLimits, LatencyBudget, LatencyStage, PoseView, ReportPage, Rgb,
+    RgbImage, SceneSection, SceneSummary, StageKind, TimingStage, TrajectoryData, compose_ghosts,
+    ghost_poses,
 };
 
 const WIDTH: usize = 640;
 const HEIGHT: usize = 480;
 
-fn full() -> Rect {
-    Rect {
-        x0: 0.0,
-        y0: 0.0,
-        x1: WIDTH as f64,
-        y1: HEIGHT as f64,
+fn fill_rect(image: &mut RgbImage, x: i64, y: i64, w: i64, h: i64, color: Rgb) {
+    for yy in y..y + h {
+        for xx in x..x + w {
+            image.set_pixel(xx, yy, color);
+        }
+    }
+}
+
+/// A thick line from `a` to `b`: discs of diameter `width` stamped along it.
+fn thick_line(image: &mut RgbImage, a: (f64, f64), b: (f64, f64), width: f64, color: Rgb) {
+    let r = width / 2.0;
+    let steps = ((b.0 - a.0).hypot(b.1 - a.1)).ceil().max(1.0) as usize;
+    for k in 0..=steps {
+        let t = k as f64 / steps as f64;
+        let (cx, cy) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+        for yy in (cy - r).floor() as i64..=(cy + r).ceil() as i64 {
+            for xx in (cx - r).floor() as i64..=(cx + r).ceil() as i64 {
+                if (xx as f64 + 0.5 - cx).hypot(yy as f64 + 0.5 - cy) <= r {
+                    image.set_pixel(xx, yy, color);
+                }
+            }
+        }
     }
 }
 
@@ -24,7 +40,8 @@ fn cell(seed: usize) -> RgbImage {
     let mut image = RgbImage::filled(WIDTH, HEIGHT, Rgb::WHITE);
     for y in 0..HEIGHT {
         let shade = (170 + y * 60 / HEIGHT) as u8;
-        image.fill_rect(
+        fill_rect(
+            &mut image,
             0,
             y as i64,
             WIDTH as i64,
@@ -32,9 +49,16 @@ fn cell(seed: usize) -> RgbImage {
             Rgb([shade, shade, shade.saturating_add(10)]),
         );
     }
-    image.fill_rect(40, 330, 560, 150, Rgb([150, 110, 70]));
-    image.fill_rect(120 + 30 * seed as i64, 250, 70, 80, Rgb([200, 40, 40]));
-    image.fill_rect(430, 270, 60, 60, Rgb([40, 90, 200]));
+    fill_rect(&mut image, 40, 330, 560, 150, Rgb([150, 110, 70]));
+    fill_rect(
+        &mut image,
+        120 + 30 * seed as i64,
+        250,
+        70,
+        80,
+        Rgb([200, 40, 40]),
+    );
+    fill_rect(&mut image, 430, 270, 60, 60, Rgb([40, 90, 200]));
     image
 }
 
@@ -48,8 +72,8 @@ fn draw_arm(image: &mut RgbImage, q: &[f64; 6], color: Rgb) {
     for (i, (l, w)) in lengths.iter().zip(widths).enumerate() {
         angle += q[i + 1];
         let next = (p.0 + l * angle.cos(), p.1 + l * angle.sin());
-        image.stroke_polyline(&[p, next], w, color, Stroke::Solid, full());
-        image.stroke_polyline(&[p, p], w + 6.0, color, Stroke::Solid, full());
+        thick_line(image, p, next, w, color);
+        thick_line(image, p, p, w + 6.0, color);
         p = next;
     }
 }
@@ -96,19 +120,21 @@ fn overlay(camera: &RgbImage) -> RgbImage {
                 image.blend_pixel(xx, yy, Rgb([255, 255, 0]), 0.45);
             }
         }
-        image.stroke_polyline(
-            &[
-                (x as f64 - 4.0, y as f64 - 4.0),
-                ((x + w) as f64 + 4.0, y as f64 - 4.0),
-                ((x + w) as f64 + 4.0, (y + h) as f64 + 4.0),
-                (x as f64 - 4.0, (y + h) as f64 + 4.0),
-                (x as f64 - 4.0, y as f64 - 4.0),
-            ],
-            3.0,
-            Rgb([0, 200, 0]),
-            Stroke::Solid,
-            full(),
-        );
+        let corners = [
+            (x as f64 - 4.0, y as f64 - 4.0),
+            ((x + w) as f64 + 4.0, y as f64 - 4.0),
+            ((x + w) as f64 + 4.0, (y + h) as f64 + 4.0),
+            (x as f64 - 4.0, (y + h) as f64 + 4.0),
+        ];
+        for k in 0..4 {
+            thick_line(
+                &mut image,
+                corners[k],
+                corners[(k + 1) % 4],
+                3.0,
+                Rgb([0, 200, 0]),
+            );
+        }
     }
     image
 }
