@@ -8,8 +8,10 @@
 //! each primitive's pose is `object pose × primitive pose`. Positions are `{x, y, z}` maps or
 //! `[x, y, z]` lists, orientations `{x, y, z, w}` or `[x, y, z, w]` (quaternions must be unit).
 //! An object with several primitives becomes objects `id/0`, `id/1`, ….
-//! `allowed_collision_matrix` (`entry_names`, `entry_values[].enabled`, and
-//! `default_entry_names`/`default_entry_values`) becomes link–object allowed contacts.
+//! `allowed_collision_matrix` (`entry_names`, `entry_values` as rows of booleans — the
+//! robowflex/MotionBenchMaker form — or as `- enabled: […]` entries — the `ros2 topic echo`
+//! form —, and `default_entry_names`/`default_entry_values`) becomes link–object allowed
+//! contacts.
 //! Other keys (robot state, colours, padding, …) are ignored. Meshes, planes, octomaps and
 //! cones are errors naming the object.
 
@@ -17,7 +19,7 @@ use std::path::Path;
 
 use evade_kinematics::Pose;
 use glam::DVec3;
-use serde_yaml::Value;
+use saphyr::{LoadableYamlNode, Scalar, Yaml};
 
 use crate::shape::{Object, Shape};
 use crate::{GeometryError, RobotSpec, Scene};
@@ -54,10 +56,51 @@ fn invalid(path: &str, key: impl Into<String>, message: impl Into<String>) -> Ge
     }
 }
 
+/// A YAML node (`saphyr`'s borrowed tree over the input text).
+type Value<'a> = Yaml<'a>;
+
+/// `v[key]` when `v` is a mapping with that key.
+fn get<'a, 'i>(v: &'a Value<'i>, key: &str) -> Option<&'a Value<'i>> {
+    v.as_mapping_get(key)
+}
+
+/// A number: YAML integers and floats (`.nan`, `.inf` included; callers check finiteness).
+fn as_f64(v: &Value) -> Option<f64> {
+    v.as_floating_point()
+        .or_else(|| v.as_integer().map(|i| i as f64))
+}
+
+/// A short description of a node for error messages: the scalar as written, or its kind.
+fn describe(v: &Value) -> String {
+    match v {
+        Yaml::Value(Scalar::Null) => "null".to_string(),
+        Yaml::Value(Scalar::Boolean(b)) => b.to_string(),
+        Yaml::Value(Scalar::Integer(i)) => i.to_string(),
+        Yaml::Value(Scalar::FloatingPoint(x)) => x.to_string(),
+        Yaml::Value(Scalar::String(s)) => {
+            let t: String = s.chars().take(40).collect();
+            if t.len() < s.len() {
+                format!("\"{t}…\"")
+            } else {
+                format!("\"{t}\"")
+            }
+        }
+        Yaml::Sequence(s) => format!("a list of {}", s.len()),
+        Yaml::Mapping(_) => "a mapping".to_string(),
+        Yaml::Tagged(tag, _) => format!("a value tagged `{tag}`"),
+        Yaml::Representation(s, ..) => format!("`{s}`"),
+        Yaml::Alias(_) | Yaml::BadValue => "an unresolved value".to_string(),
+    }
+}
+
 fn number(path: &str, key: &str, v: &Value) -> Result<f64, GeometryError> {
-    match v.as_f64() {
+    match as_f64(v) {
         Some(x) if x.is_finite() => Ok(x),
-        _ => Err(invalid(path, key, format!("{v:?} is not a finite number"))),
+        _ => Err(invalid(
+            path,
+            key,
+            format!("{} is not a finite number", describe(v)),
+        )),
     }
 }
 
@@ -73,7 +116,7 @@ fn vector<const N: usize>(
     };
     let mut out = default;
     match v {
-        Value::Sequence(s) => {
+        Yaml::Sequence(s) => {
             if s.len() != N {
                 return Err(invalid(
                     path,
@@ -85,7 +128,7 @@ fn vector<const N: usize>(
                 out[i] = number(path, &format!("{key}[{i}]"), x)?;
             }
         }
-        Value::Mapping(m) => {
+        Yaml::Mapping(m) => {
             for (k, x) in m {
                 let kname = k.as_str().unwrap_or("");
                 match names.iter().position(|n| *n == kname) {
@@ -96,8 +139,14 @@ fn vector<const N: usize>(
                 }
             }
         }
-        Value::Null => {}
-        other => return Err(invalid(path, key, format!("{other:?} is not a vector"))),
+        Yaml::Value(Scalar::Null) => {}
+        other => {
+            return Err(invalid(
+                path,
+                key,
+                format!("{} is not a vector", describe(other)),
+            ));
+        }
     }
     Ok(out)
 }
@@ -109,14 +158,14 @@ fn pose_of(path: &str, key: &str, v: Option<&Value>) -> Result<Pose, GeometryErr
     let position = vector(
         path,
         &format!("{key}.position"),
-        v.get("position"),
+        get(v, "position"),
         ["x", "y", "z"],
         [0.0; 3],
     )?;
     let q = vector(
         path,
         &format!("{key}.orientation"),
-        v.get("orientation"),
+        get(v, "orientation"),
         ["x", "y", "z", "w"],
         [0.0, 0.0, 0.0, 1.0],
     )?;
@@ -127,37 +176,40 @@ fn pose_of(path: &str, key: &str, v: Option<&Value>) -> Result<Pose, GeometryErr
 impl PlanningScene {
     /// Parses YAML text; `path` names it in errors.
     pub fn parse(text: &str, path: &str) -> Result<PlanningScene, GeometryError> {
-        let doc: Value = serde_yaml::from_str(text).map_err(|e| GeometryError::Parse {
+        let docs = Yaml::load_from_str(text).map_err(|e| GeometryError::Parse {
             path: path.to_string(),
             message: e.to_string(),
         })?;
+        if docs.len() > 1 {
+            return Err(GeometryError::Parse {
+                path: path.to_string(),
+                message: format!("{} YAML documents, expected one PlanningScene", docs.len()),
+            });
+        }
+        let doc = docs.into_iter().next().unwrap_or(Yaml::Value(Scalar::Null));
         if !doc.is_mapping() {
             return Err(invalid(path, "<root>", "a PlanningScene is a mapping"));
         }
-        let name = doc
-            .get("name")
+        let name = get(&doc, "name")
             .and_then(Value::as_str)
             .unwrap_or("")
             .to_string();
         let mut objects = Vec::new();
-        let list = doc
-            .get("world")
-            .and_then(|w| w.get("collision_objects"))
+        let list = get(&doc, "world")
+            .and_then(|w| get(w, "collision_objects"))
             .and_then(Value::as_sequence)
             .cloned()
             .unwrap_or_default();
         for (i, co) in list.iter().enumerate() {
             let key = format!("world.collision_objects[{i}]");
-            let id = co
-                .get("id")
+            let id = get(co, "id")
                 .and_then(Value::as_str)
                 .filter(|s| !s.is_empty())
                 .ok_or_else(|| invalid(path, format!("{key}.id"), "missing or empty"))?
                 .to_string();
             let key = format!("{key} (`{id}`)");
             for unsupported in ["meshes", "planes"] {
-                if co
-                    .get(unsupported)
+                if get(co, unsupported)
                     .and_then(Value::as_sequence)
                     .is_some_and(|s| !s.is_empty())
                 {
@@ -168,21 +220,18 @@ impl PlanningScene {
                     ));
                 }
             }
-            let frame_id = co
-                .get("header")
-                .and_then(|h| h.get("frame_id"))
+            let frame_id = get(co, "header")
+                .and_then(|h| get(h, "frame_id"))
                 .and_then(Value::as_str)
                 .unwrap_or("")
                 .trim_start_matches('/')
                 .to_string();
-            let object_pose = pose_of(path, &format!("{key}.pose"), co.get("pose"))?;
-            let prims = co
-                .get("primitives")
+            let object_pose = pose_of(path, &format!("{key}.pose"), get(co, "pose"))?;
+            let prims = get(co, "primitives")
                 .and_then(Value::as_sequence)
                 .cloned()
                 .unwrap_or_default();
-            let poses = co
-                .get("primitive_poses")
+            let poses = get(co, "primitive_poses")
                 .and_then(Value::as_sequence)
                 .cloned()
                 .unwrap_or_default();
@@ -195,26 +244,28 @@ impl PlanningScene {
             }
             for (k, (p, pp)) in prims.iter().zip(&poses).enumerate() {
                 let pkey = format!("{key}.primitives[{k}]");
-                let kind = match p.get("type") {
-                    Some(Value::Number(n)) => match n.as_u64() {
-                        Some(1) => "box",
-                        Some(2) => "sphere",
-                        Some(3) => "cylinder",
-                        Some(4) => "cone",
+                let kind = match get(p, "type") {
+                    Some(Yaml::Value(Scalar::Integer(n))) => match n {
+                        1 => "box",
+                        2 => "sphere",
+                        3 => "cylinder",
+                        4 => "cone",
                         _ => "unknown",
                     }
                     .to_string(),
-                    Some(Value::String(s)) => s.to_ascii_lowercase(),
+                    Some(Yaml::Value(Scalar::String(s))) => s.to_ascii_lowercase(),
                     other => {
                         return Err(invalid(
                             path,
                             format!("{pkey}.type"),
-                            format!("{other:?} is not a primitive type"),
+                            format!(
+                                "{} is not a primitive type",
+                                other.map_or("nothing".to_string(), describe)
+                            ),
                         ));
                     }
                 };
-                let dims: Vec<f64> = p
-                    .get("dimensions")
+                let dims: Vec<f64> = get(p, "dimensions")
                     .and_then(Value::as_sequence)
                     .ok_or_else(|| invalid(path, format!("{pkey}.dimensions"), "missing"))?
                     .iter()
@@ -275,69 +326,8 @@ impl PlanningScene {
                 });
             }
         }
-        let mut allowed_pairs = Vec::new();
-        let mut allowed_always = Vec::new();
-        if let Some(acm) = doc.get("allowed_collision_matrix").filter(|v| !v.is_null()) {
-            let strings = |key: &str| -> Result<Vec<String>, GeometryError> {
-                Ok(acm
-                    .get(key)
-                    .and_then(Value::as_sequence)
-                    .map(|s| {
-                        s.iter()
-                            .map(|v| v.as_str().unwrap_or("").to_string())
-                            .collect()
-                    })
-                    .unwrap_or_default())
-            };
-            let names = strings("entry_names")?;
-            let rows = acm
-                .get("entry_values")
-                .and_then(Value::as_sequence)
-                .cloned()
-                .unwrap_or_default();
-            if rows.len() != names.len() {
-                return Err(invalid(
-                    path,
-                    "allowed_collision_matrix.entry_values",
-                    format!("{} rows for {} entry names", rows.len(), names.len()),
-                ));
-            }
-            for (i, row) in rows.iter().enumerate() {
-                let enabled = row
-                    .get("enabled")
-                    .and_then(Value::as_sequence)
-                    .ok_or_else(|| {
-                        invalid(
-                            path,
-                            format!("allowed_collision_matrix.entry_values[{i}].enabled"),
-                            "missing",
-                        )
-                    })?;
-                if enabled.len() != names.len() {
-                    return Err(invalid(
-                        path,
-                        format!("allowed_collision_matrix.entry_values[{i}].enabled"),
-                        format!("{} values for {} entry names", enabled.len(), names.len()),
-                    ));
-                }
-                for (j, v) in enumerate_bools(path, i, enabled)? {
-                    if v && j > i {
-                        allowed_pairs.push((names[i].clone(), names[j].clone()));
-                    }
-                }
-            }
-            let dnames = strings("default_entry_names")?;
-            let dvalues = acm
-                .get("default_entry_values")
-                .and_then(Value::as_sequence)
-                .cloned()
-                .unwrap_or_default();
-            for (n, v) in dnames.iter().zip(&dvalues) {
-                if v.as_bool() == Some(true) {
-                    allowed_always.push(n.clone());
-                }
-            }
-        }
+        let (allowed_pairs, allowed_always) =
+            read_acm(path, get(&doc, "allowed_collision_matrix"))?;
         Ok(PlanningScene {
             name,
             objects,
@@ -421,22 +411,160 @@ impl PlanningScene {
     }
 }
 
-fn enumerate_bools(
-    path: &str,
-    row: usize,
-    v: &[Value],
-) -> Result<Vec<(usize, bool)>, GeometryError> {
-    v.iter()
+const ACM: &str = "allowed_collision_matrix";
+
+/// The matrix read: pairs allowed to touch, and names allowed to touch everything.
+type AllowedEntries = (Vec<(String, String)>, Vec<String>);
+
+/// A list of names at `ACM.key` (absent or null: empty).
+fn acm_names(path: &str, acm: &Value, key: &str) -> Result<Vec<String>, GeometryError> {
+    match get(acm, key) {
+        None | Some(Yaml::Value(Scalar::Null)) => Ok(Vec::new()),
+        Some(Yaml::Sequence(s)) => s
+            .iter()
+            .enumerate()
+            .map(|(i, v)| match v.as_str() {
+                Some(n) if !n.is_empty() => Ok(n.to_string()),
+                _ => Err(invalid(
+                    path,
+                    format!("{ACM}.{key}[{i}]"),
+                    format!("{} is not a link or object name", describe(v)),
+                )),
+            })
+            .collect(),
+        Some(other) => Err(invalid(
+            path,
+            format!("{ACM}.{key}"),
+            format!("{} is not a list of names", describe(other)),
+        )),
+    }
+}
+
+/// A list of booleans at `key` (the field's full name, for errors).
+fn bools(path: &str, key: &str, v: &Value) -> Result<Vec<bool>, GeometryError> {
+    let Some(s) = v.as_sequence() else {
+        return Err(invalid(
+            path,
+            key,
+            format!("{} is not a list of booleans", describe(v)),
+        ));
+    };
+    s.iter()
         .enumerate()
-        .map(|(j, x)| match x.as_bool() {
-            Some(b) => Ok((j, b)),
-            None => Err(invalid(
-                path,
-                format!("allowed_collision_matrix.entry_values[{row}].enabled[{j}]"),
-                format!("{x:?} is not a boolean"),
-            )),
+        .map(|(j, x)| {
+            x.as_bool().ok_or_else(|| {
+                invalid(
+                    path,
+                    format!("{key}[{j}]"),
+                    format!("{} is not a boolean", describe(x)),
+                )
+            })
         })
         .collect()
+}
+
+/// The allowed collision matrix: pairs allowed to touch and names allowed to touch anything.
+///
+/// Rows of `entry_values` come in two forms found in the wild, both read: plain lists of
+/// booleans (`- [false, true, …]`, as robowflex and MotionBenchMaker write them) and
+/// `moveit_msgs/AllowedCollisionEntry` mappings (`- enabled: [false, true, …]`, as
+/// `ros2 topic echo` prints them). Each row has one value per entry name. As in MoveIt's
+/// `AllowedCollisionMatrix(msg)`, which sets every `(i, j)` symmetrically in row order, the
+/// entry in the later row (`entry_values[max(i, j)][min(i, j)]`) decides a pair; the diagonal
+/// is ignored. `default_entry_values[k]` true allows `default_entry_names[k]` to touch
+/// everything.
+fn read_acm(path: &str, acm: Option<&Value>) -> Result<AllowedEntries, GeometryError> {
+    let mut pairs = Vec::new();
+    let mut always = Vec::new();
+    let Some(acm) = acm.filter(|v| !v.is_null()) else {
+        return Ok((pairs, always));
+    };
+    if !acm.is_mapping() {
+        return Err(invalid(
+            path,
+            ACM,
+            format!("{} is not a mapping", describe(acm)),
+        ));
+    }
+    let names = acm_names(path, acm, "entry_names")?;
+    let rows: &[Value] = match get(acm, "entry_values") {
+        None | Some(Yaml::Value(Scalar::Null)) => &[],
+        Some(Yaml::Sequence(s)) => s,
+        Some(other) => {
+            return Err(invalid(
+                path,
+                format!("{ACM}.entry_values"),
+                format!("{} is not a list of rows", describe(other)),
+            ));
+        }
+    };
+    if rows.len() != names.len() {
+        return Err(invalid(
+            path,
+            format!("{ACM}.entry_values"),
+            format!("{} rows for {} entry names", rows.len(), names.len()),
+        ));
+    }
+    let mut matrix = Vec::with_capacity(rows.len());
+    for (i, row) in rows.iter().enumerate() {
+        let key = format!("{ACM}.entry_values[{i}]");
+        let (key, values) = match row {
+            Yaml::Sequence(_) => (key.clone(), bools(path, &key, row)?),
+            Yaml::Mapping(_) => {
+                let key = format!("{key}.enabled");
+                let enabled = get(row, "enabled").ok_or_else(|| invalid(path, &key, "missing"))?;
+                (key.clone(), bools(path, &key, enabled)?)
+            }
+            other => {
+                return Err(invalid(
+                    path,
+                    key,
+                    format!(
+                        "{} is neither a list of booleans nor a mapping with `enabled`",
+                        describe(other)
+                    ),
+                ));
+            }
+        };
+        if values.len() != names.len() {
+            return Err(invalid(
+                path,
+                key,
+                format!("{} values for {} entry names", values.len(), names.len()),
+            ));
+        }
+        matrix.push(values);
+    }
+    for i in 0..names.len() {
+        for j in 0..i {
+            if matrix[i][j] {
+                pairs.push((names[j].clone(), names[i].clone()));
+            }
+        }
+    }
+    let dnames = acm_names(path, acm, "default_entry_names")?;
+    let dkey = format!("{ACM}.default_entry_values");
+    let dvalues = match get(acm, "default_entry_values") {
+        None | Some(Yaml::Value(Scalar::Null)) => Vec::new(),
+        Some(v) => bools(path, &dkey, v)?,
+    };
+    if dvalues.len() != dnames.len() {
+        return Err(invalid(
+            path,
+            dkey,
+            format!(
+                "{} values for {} default entry names",
+                dvalues.len(),
+                dnames.len()
+            ),
+        ));
+    }
+    for (n, v) in dnames.into_iter().zip(dvalues) {
+        if v {
+            always.push(n);
+        }
+    }
+    Ok((pairs, always))
 }
 
 /// Reads a MoveIt `PlanningScene` YAML file.
