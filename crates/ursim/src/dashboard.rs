@@ -1,5 +1,13 @@
 //! The dashboard server (port 29999): newline-terminated text commands answered with the
 //! controller's own reply strings (`evade_ur::dashboard::wire`'s `Command` and `Reply`).
+//!
+//! The replies follow the configured software version: e-Series 5.x (the default, 500 Hz:
+//! `Robotmode: RUNNING`, `Safetystatus: NORMAL`, `is in remote control` → `true`,
+//! `get operational mode` → `NONE`, i.e. no operational-mode password set) or CB3 3.15
+//! (125 Hz), where `is in remote control` and `get operational mode` do not exist and are
+//! answered `could not understand: '…'` as a CB3 does. `get serial number` is a simulated
+//! 11-digit number in the controller's format (year, model code, sequence), `get robot model`
+//! the model family as the controller prints it (`UR3` for a UR3 and a UR3e).
 
 use std::io::{BufReader, Write};
 use std::net::TcpStream;
@@ -44,6 +52,15 @@ pub(crate) fn serve(controller: Controller, stream: TcpStream) -> std::io::Resul
 
 /// The reply the simulated controller gives to `cmd` (and its effect).
 pub fn answer(controller: &Controller, cmd: &Command) -> Reply {
+    if is_cb3(controller)
+        && matches!(
+            cmd,
+            Command::IsInRemoteControl | Command::GetOperationalMode
+        )
+    {
+        // e-Series-only commands: a CB3 does not know them
+        return Reply::CouldNotUnderstand(cmd.text());
+    }
     let status = controller.status();
     let snap = &status.snapshot;
     let program_name = controller
@@ -112,16 +129,7 @@ pub fn answer(controller: &Controller, cmd: &Command) -> Reply {
             Reply::ShowingPopup
         }
         Command::CloseSafetyPopup => Reply::ClosingSafetyPopup,
-        Command::PolyscopeVersion => {
-            let v = controller.config().controller_version;
-            Reply::PolyscopeVersion(PolyscopeVersion {
-                major: v.major,
-                minor: v.minor,
-                bugfix: v.bugfix,
-                build: v.build,
-                suffix: "(Simulated)".into(),
-            })
-        }
+        Command::PolyscopeVersion => Reply::PolyscopeVersion(polyscope_version(controller)),
         Command::IsInRemoteControl => Reply::RemoteControl(true),
         Command::RestartSafety => {
             controller.restart_safety();
@@ -135,7 +143,53 @@ pub fn answer(controller: &Controller, cmd: &Command) -> Reply {
             saved: true,
             program: program_name,
         },
+        Command::GetSerialNumber => Reply::SerialNumber(serial_number(controller)),
+        Command::GetRobotModel => Reply::RobotModel(robot_model(&controller.config().model.name)),
+        Command::Version => Reply::PolyscopeVersion(polyscope_version(controller)),
+        Command::GetOperationalMode => Reply::OperationalMode("NONE".into()),
     }
+}
+
+fn is_cb3(controller: &Controller) -> bool {
+    controller.config().controller_version.major < 5
+}
+
+fn polyscope_version(controller: &Controller) -> PolyscopeVersion {
+    let v = controller.config().controller_version;
+    PolyscopeVersion {
+        major: v.major,
+        minor: v.minor,
+        bugfix: v.bugfix,
+        build: v.build,
+        suffix: "(Simulated)".into(),
+    }
+}
+
+/// The family a model name belongs to, as `get robot model` prints it (`ur3e` → `UR3`; a
+/// custom model named e.g. `ur5-calibrated` → `UR5`; anything else → `UR3`, the default arm).
+fn robot_model(name: &str) -> String {
+    let lower = name.to_ascii_lowercase();
+    let digits: String = lower
+        .strip_prefix("ur")
+        .unwrap_or("")
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect();
+    if digits.is_empty() {
+        "UR3".into()
+    } else {
+        format!("UR{digits}")
+    }
+}
+
+/// A serial number in the controller's format: the year of manufacture (2021 for an e-Series,
+/// 2017 for a CB3), the model's two-digit code (`03`, `05`, `10`, `16`…, as UR numbers them),
+/// and a five-digit sequence number.
+fn serial_number(controller: &Controller) -> String {
+    let year = if is_cb3(controller) { 2017 } else { 2021 };
+    let family = robot_model(&controller.config().model.name);
+    let code: u32 = family[2..].parse().unwrap_or(3);
+    format!("{year}{:02}00001", code % 100)
 }
 
 fn load(controller: &Controller, path: &str) -> Reply {

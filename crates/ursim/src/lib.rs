@@ -7,7 +7,8 @@
 //! - **Servers** ([`run`] → [`Handle`]): RTDE on 30004 (protocol v1 and v2, recipes answered
 //!   with the real type strings, `NOT_FOUND`, `IN_USE`, streaming at the controller rate),
 //!   the dashboard on 29999 (the real reply strings), the primary and secondary interfaces on
-//!   30001/30002 (URScript programs in, run at once). Each server is an accept loop with a
+//!   30001/30002 and, when configured, the real-time interface on 30003 (URScript programs
+//!   in, run at once). Each server is an accept loop with a
 //!   connection limit; one connection's errors never reach another; every buffer is bounded;
 //!   garbage is answered or the connection closed, never a panic.
 //! - **Controller** ([`Controller`]): the robot state machine of the real one (POWER_OFF →
@@ -127,6 +128,10 @@ pub struct Config {
     pub primary_port: u16,
     /// Secondary interface port (0: ephemeral).
     pub secondary_port: u16,
+    /// Real-time interface port (30003 on a robot; 0: ephemeral; `None`: not served). It
+    /// takes URScript like the secondary interface (ur_rtde uploads its control script there).
+    /// Off by default so embedded simulators with ephemeral ports do not claim 30003.
+    pub realtime_port: Option<u16>,
     /// Start RUNNING (powered, brakes released) instead of POWER_OFF.
     pub start_running: bool,
     /// Start joints, rad.
@@ -180,6 +185,7 @@ impl Default for Config {
             dashboard_port: 29999,
             primary_port: 30001,
             secondary_port: 30002,
+            realtime_port: None,
             start_running: true,
             initial_q: [0.0, -FRAC_PI_2, 0.0, -FRAC_PI_2, 0.0, 0.0],
             max_acceleration: None,
@@ -296,6 +302,8 @@ pub struct Ports {
     pub primary: SocketAddr,
     /// Secondary interface.
     pub secondary: SocketAddr,
+    /// Real-time interface (when [`Config::realtime_port`] is set).
+    pub realtime: Option<SocketAddr>,
 }
 
 /// A running simulator. Dropping it stops it (and joins its threads).
@@ -367,6 +375,10 @@ pub fn run(config: Config, shutdown: Shutdown) -> Result<Handle, SimError> {
         Some(scene) => Some(Box::new(SceneCollision::new(scene)?)),
         None => None,
     };
+    let realtime = match config.realtime_port {
+        Some(port) => Some(bind("real-time", &config.host, port)?),
+        None => None,
+    };
     let listeners = [
         ("RTDE", bind("RTDE", &config.host, config.rtde_port)?),
         (
@@ -394,6 +406,10 @@ pub fn run(config: Config, shutdown: Shutdown) -> Result<Handle, SimError> {
         dashboard: addr(&listeners[1].1, "dashboard")?,
         primary: addr(&listeners[2].1, "primary")?,
         secondary: addr(&listeners[3].1, "secondary")?,
+        realtime: match &realtime {
+            Some(l) => Some(addr(l, "real-time")?),
+            None => None,
+        },
     };
     let limit = config.max_connections;
     let controller = Controller::new(config, shutdown.0.clone(), collision);
@@ -406,12 +422,16 @@ pub fn run(config: Config, shutdown: Shutdown) -> Result<Handle, SimError> {
     };
     let c = controller.clone();
     threads.push(spawn("ursim-clock", Box::new(move || c.run_clock()))?);
-    for (name, listener) in listeners {
+    let all = listeners
+        .into_iter()
+        .chain(realtime.map(|l| ("real-time", l)));
+    for (name, listener) in all {
         let c = controller.clone();
         let handler: server::Handler = match name {
             "RTDE" => Arc::new(move |s| rtde::serve(c.clone(), s)),
             "dashboard" => Arc::new(move |s| dashboard::serve(c.clone(), s)),
             "primary" => Arc::new(move |s| primary::serve(c.clone(), s, "primary")),
+            "real-time" => Arc::new(move |s| primary::serve(c.clone(), s, "real-time")),
             _ => Arc::new(move |s| primary::serve(c.clone(), s, "secondary")),
         };
         let flag = shutdown.0.clone();

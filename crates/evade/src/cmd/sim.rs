@@ -118,6 +118,10 @@ pub struct ControllerArgs {
     /// Secondary interface port (0: ephemeral).
     #[arg(long, default_value_t = 30002)]
     pub secondary_port: u16,
+    /// Real-time interface port, URScript in like the secondary (0: ephemeral); ur_rtde's
+    /// control interface uploads its script there.
+    #[arg(long, default_value_t = 30003)]
+    pub realtime_port: u16,
     /// Start powered on with brakes released (RUNNING); `--start-running false` starts in
     /// POWER_OFF like a freshly booted robot (then: dashboard `power on`, `brake release`).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
@@ -141,6 +145,7 @@ fn controller(args: &ControllerArgs) -> Result<ExitCode> {
         dashboard_port: args.dashboard_port,
         primary_port: args.primary_port,
         secondary_port: args.secondary_port,
+        realtime_port: Some(args.realtime_port),
         start_running: args.start_running,
         program_dir: args.program_dir.clone(),
         ..Config::default()
@@ -174,6 +179,7 @@ fn controller(args: &ControllerArgs) -> Result<ExitCode> {
         "dashboard_port": ports.dashboard.port(),
         "primary_port": ports.primary.port(),
         "secondary_port": ports.secondary.port(),
+        "realtime_port": ports.realtime.map(|a| a.port()),
         "rate_hz": handle.controller().config().rate_hz,
         "model": handle.controller().config().model.name,
     });

@@ -89,6 +89,14 @@ pub enum Command {
     AddToLog(String),
     /// `isProgramSaved`.
     IsProgramSaved,
+    /// `get serial number` (CB3 ≥ 3.12, e-Series ≥ 5.6).
+    GetSerialNumber,
+    /// `get robot model` (CB3 ≥ 3.12, e-Series ≥ 5.6).
+    GetRobotModel,
+    /// `version` (answered like `PolyscopeVersion`).
+    Version,
+    /// `get operational mode` (e-Series).
+    GetOperationalMode,
 }
 
 impl Command {
@@ -135,6 +143,10 @@ impl Command {
             Command::RestartSafety => "restart safety",
             Command::AddToLog(_) => "addToLog",
             Command::IsProgramSaved => "isProgramSaved",
+            Command::GetSerialNumber => "get serial number",
+            Command::GetRobotModel => "get robot model",
+            Command::Version => "version",
+            Command::GetOperationalMode => "get operational mode",
         }
     }
 
@@ -179,6 +191,10 @@ impl Command {
             ["is", "in", "remote", "control"] => Ok(Command::IsInRemoteControl),
             ["restart", "safety"] => Ok(Command::RestartSafety),
             ["isprogramsaved"] => Ok(Command::IsProgramSaved),
+            ["get", "serial", "number"] => Ok(Command::GetSerialNumber),
+            ["get", "robot", "model"] => Ok(Command::GetRobotModel),
+            ["version"] => Ok(Command::Version),
+            ["get", "operational", "mode"] => Ok(Command::GetOperationalMode),
             _ => Err(DashboardWireError::UnknownCommand(line.to_string())),
         }
     }
@@ -343,6 +359,13 @@ pub enum Reply {
         /// The program's name.
         program: String,
     },
+    /// The serial number, digits only (reply to `get serial number`), e.g. `20215500001`.
+    SerialNumber(String),
+    /// The model name (reply to `get robot model`): `UR3`, `UR5`, `UR10`, `UR16`, …
+    RobotModel(String),
+    /// `MANUAL`, `AUTOMATIC` or `NONE` (reply to `get operational mode`; `NONE` when no
+    /// operational-mode password is set).
+    OperationalMode(String),
     /// `could not understand: '<line>'`.
     CouldNotUnderstand(String),
 }
@@ -381,6 +404,9 @@ impl Reply {
             Reply::AddedLogMessage => "Added log message".into(),
             Reply::NoLogMessage => "No log message to add".into(),
             Reply::ProgramSaved { saved, program } => format!("{saved} {program}"),
+            Reply::SerialNumber(n) => n.clone(),
+            Reply::RobotModel(m) => m.clone(),
+            Reply::OperationalMode(m) => m.clone(),
             Reply::CouldNotUnderstand(l) => format!("could not understand: '{l}'"),
         }
     }
@@ -502,6 +528,21 @@ impl Reply {
                     program: program.to_string(),
                 })
             }
+            Command::GetSerialNumber => {
+                let n = line.trim();
+                (!n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+                    .then(|| Reply::SerialNumber(n.to_string()))
+            }
+            Command::GetRobotModel => {
+                let m = line.trim();
+                (m.starts_with("UR") && m.len() > 2 && m.bytes().all(|b| b.is_ascii_alphanumeric()))
+                    .then(|| Reply::RobotModel(m.to_string()))
+            }
+            Command::Version => PolyscopeVersion::parse(line).map(Reply::PolyscopeVersion),
+            Command::GetOperationalMode => match line.trim() {
+                m @ ("MANUAL" | "AUTOMATIC" | "NONE") => Some(Reply::OperationalMode(m.into())),
+                _ => None,
+            },
         };
         reply.ok_or_else(bad)
     }
@@ -589,6 +630,9 @@ pub fn fuzz_parse(bytes: &[u8]) -> usize {
         Command::IsInRemoteControl,
         Command::IsProgramSaved,
         Command::AddToLog("x".into()),
+        Command::GetSerialNumber,
+        Command::GetRobotModel,
+        Command::GetOperationalMode,
     ];
     let mut reader = std::io::BufReader::new(bytes);
     let mut ok = 0;
@@ -698,6 +742,21 @@ mod tests {
             Reply::ProgramRunning(false),
         );
         check(
+            Command::GetSerialNumber,
+            "20215500001",
+            Reply::SerialNumber("20215500001".into()),
+        );
+        check(
+            Command::GetRobotModel,
+            "UR3",
+            Reply::RobotModel("UR3".into()),
+        );
+        check(
+            Command::GetOperationalMode,
+            "NONE",
+            Reply::OperationalMode("NONE".into()),
+        );
+        check(
             Command::RobotMode,
             "could not understand: 'robotmod'",
             Reply::CouldNotUnderstand("robotmod".into()),
@@ -708,6 +767,8 @@ mod tests {
     fn wrong_reply_is_error() {
         assert!(Reply::parse(&Command::Play, "Stopped").is_err());
         assert!(Reply::parse(&Command::RobotMode, "Robotmode: FLYING").is_err());
+        assert!(Reply::parse(&Command::GetSerialNumber, "12a4").is_err());
+        assert!(Reply::parse(&Command::GetRobotModel, "").is_err());
     }
 
     #[test]
@@ -737,6 +798,10 @@ mod tests {
             Command::RestartSafety,
             Command::AddToLog("note".into()),
             Command::IsProgramSaved,
+            Command::GetSerialNumber,
+            Command::GetRobotModel,
+            Command::Version,
+            Command::GetOperationalMode,
         ];
         for c in all {
             assert_eq!(Command::parse(&c.to_line()).unwrap(), c);

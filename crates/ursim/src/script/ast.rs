@@ -187,6 +187,8 @@ pub enum StmtKind {
     Run {
         /// Variable receiving the thread handle.
         handle: String,
+        /// `global` (true), `local` (false) or plain (`None`), as for an assignment.
+        scope: Option<bool>,
         /// Thread name.
         thread: String,
     },

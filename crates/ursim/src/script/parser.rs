@@ -135,6 +135,9 @@ impl Parser {
     fn end_of_statement(&mut self) -> Result<(), ScriptError> {
         match self.peek() {
             None => Ok(()),
+            // a declaration may follow a statement on the same line, as the controller's
+            // compiler allows (ur_rtde's header: `global a = # comment` / `0    global b = …`)
+            Some(Tok::Ident(w)) if w == "global" || w == "local" => Ok(()),
             Some(Tok::Newline) => {
                 self.pos += 1;
                 Ok(())
@@ -294,14 +297,24 @@ impl Parser {
                     "=",
                     &format!("after `{} {name}`", if global { "global" } else { "local" }),
                 )?;
-                if self.peek_word() == Some("run") {
-                    return Err(self.error("`run` cannot be combined with `global`/`local`"));
-                }
-                let value = self.expr()?;
-                StmtKind::Assign {
-                    target: Target::Name(name),
-                    value,
-                    scope: Some(global),
+                // the value may start on the next line (ur_rtde's script header relies on it)
+                self.skip_newlines();
+                if self.eat_word("run") {
+                    let thread = self.name("a thread name")?;
+                    self.expect_punct("(", "after the thread name")?;
+                    self.expect_punct(")", "(threads take no arguments)")?;
+                    StmtKind::Run {
+                        handle: name,
+                        thread,
+                        scope: Some(global),
+                    }
+                } else {
+                    let value = self.expr()?;
+                    StmtKind::Assign {
+                        target: Target::Name(name),
+                        value,
+                        scope: Some(global),
+                    }
                 }
             }
             Some("end") | Some("elif") | Some("else") => {
@@ -318,6 +331,21 @@ impl Parser {
 
     fn simple_statement(&mut self) -> Result<StmtKind, ScriptError> {
         // `x = …`, `x[i] = …`, `h = run t()`, or an expression
+        if matches!(self.peek(), Some(Tok::PoseOpen)) {
+            // `p[i] = v`: an element of a variable named `p` (the tokenizer saw a pose opener)
+            let save = self.pos;
+            self.pos += 1;
+            let index = self.expr()?;
+            if self.eat_punct("]") && self.eat_punct("=") {
+                let value = self.expr()?;
+                return Ok(StmtKind::Assign {
+                    target: Target::Index("p".into(), index),
+                    value,
+                    scope: None,
+                });
+            }
+            self.pos = save;
+        }
         if let Some(Tok::Ident(name)) = self.peek()
             && !KEYWORDS.contains(&name.as_str())
         {
@@ -331,6 +359,7 @@ impl Parser {
                     return Ok(StmtKind::Run {
                         handle: name,
                         thread,
+                        scope: None,
                     });
                 }
                 let value = self.expr()?;
@@ -562,7 +591,21 @@ impl Parser {
             }
             Tok::PoseOpen => {
                 self.pos += 1;
-                let items = self.list_items("]")?;
+                let mut items = self.list_items("]")?;
+                if items.len() == 1 {
+                    // `p[i]`: an index into a variable named `p` (ur_rtde's `scale_pose(p, …)`)
+                    let index = items.remove(0);
+                    return Ok(Expr {
+                        kind: ExprKind::Index {
+                            base: Box::new(Expr {
+                                kind: ExprKind::Name("p".into()),
+                                line,
+                            }),
+                            index: Box::new(index),
+                        },
+                        line,
+                    });
+                }
                 if items.len() != 6 {
                     return Err(ScriptError::compile(
                         line,
