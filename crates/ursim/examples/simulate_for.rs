@@ -7,14 +7,17 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(10.0);
-    let handle =
-        match evade_ursim::run(evade_ursim::Config::default(), evade_ursim::Shutdown::new()) {
-            Ok(h) => h,
-            Err(e) => {
-                eprintln!("error: {e}");
-                std::process::exit(2);
-            }
-        };
+    let config = evade_ursim::Config {
+        realtime_port: Some(30003),
+        ..evade_ursim::Config::default()
+    };
+    let handle = match evade_ursim::run(config, evade_ursim::Shutdown::new()) {
+        Ok(h) => h,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::exit(2);
+        }
+    };
     let p = handle.ports();
     println!(
         "{{\"rtde_port\": {}, \"dashboard_port\": {}, \"primary_port\": {}, \"secondary_port\": {}}}",
@@ -24,5 +27,8 @@ fn main() {
         p.secondary.port()
     );
     std::thread::sleep(std::time::Duration::from_secs_f64(seconds));
+    for entry in handle.controller().log() {
+        eprintln!("{entry:?}");
+    }
     handle.stop();
 }

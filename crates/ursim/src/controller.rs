@@ -117,6 +117,9 @@ pub struct Snapshot {
     pub registers: Registers,
     /// Speed slider fraction (RTDE input `speed_slider_fraction`).
     pub speed_fraction: f64,
+    /// Digital outputs: standard 0–7 in bits 0–7, configurable 0–7 in bits 8–15, tool 0–1 in
+    /// bits 16–17 (RTDE `actual_digital_output_bits`).
+    pub digital_outputs: u64,
     /// Collisions counted so far.
     pub collisions: u64,
     /// TCP offset (flange → TCP) `[x, y, z, rx, ry, rz]`.
@@ -186,6 +189,7 @@ pub(crate) struct State {
     pub popup: Option<String>,
     pub arm: Arm,
     pub speed_fraction: f64,
+    pub digital_outputs: u64,
     pub snapshot: Snapshot,
     /// The last [`HISTORY_TICKS`] snapshots, oldest first: an RTDE sender woken late (the
     /// clock caught up several ticks at once) still sends every tick, as a controller does.
@@ -297,6 +301,7 @@ impl Controller {
             runtime_state: RuntimeState::Stopped,
             registers: Registers::default(),
             speed_fraction: 1.0,
+            digital_outputs: 0,
             collisions: 0,
             tcp_offset: config.flange_from_tcp.to_ur(),
         };
@@ -336,6 +341,7 @@ impl Controller {
             popup: None,
             arm,
             speed_fraction: 1.0,
+            digital_outputs: 0,
             snapshot,
             history: VecDeque::with_capacity(HISTORY_TICKS),
             prev_tcp: tcp,
@@ -470,9 +476,17 @@ impl Controller {
                 {
                     st.speed_until = None;
                 }
+                // speed slider: the trajectory clock runs at `speed_fraction` × real time (all
+                // motions, as the controller's speed scaling does); the state keeps the
+                // trajectory-time velocities, the snapshot reports the real ones
+                let scale = st.speed_fraction;
                 let mut motion = std::mem::replace(&mut st.motion, Motion::Hold);
                 let mut j = st.joints;
-                let progress = motion.step(&mut j, &self.shared.limits, dt, &arm);
+                let progress = if scale > 1e-6 {
+                    motion.step(&mut j, &self.shared.limits, dt * scale, &arm)
+                } else {
+                    Progress::Moving
+                };
                 st.joints = j;
                 st.motion = motion;
                 match progress {
@@ -583,10 +597,15 @@ impl Controller {
             Motion::Hold | Motion::Stop { .. } => [0.0; 6],
             _ => st.joints.qd,
         };
+        let scale = st.speed_fraction;
+        let mut joints = st.joints;
+        joints.qd = joints.qd.map(|v| v * scale);
+        joints.qdd = joints.qdd.map(|a| a * scale * scale);
+        let target_qd = target_qd.map(|v| v * scale);
         st.snapshot = Snapshot {
             tick: st.tick,
             time: st.time,
-            joints: st.joints,
+            joints,
             target_q,
             target_qd,
             actual_tcp: tcp.to_ur(),
@@ -598,6 +617,7 @@ impl Controller {
             runtime_state: st.program.runtime,
             registers: st.registers.clone(),
             speed_fraction: st.speed_fraction,
+            digital_outputs: st.digital_outputs,
             collisions: st.collisions,
             tcp_offset: st.arm.flange_from_tcp().to_ur(),
         };
@@ -961,12 +981,14 @@ impl Controller {
         let mut host = ControllerHost {
             controller: self.clone(),
             program_id: Some(id),
+            kill: None,
         };
         let result = Interpreter::new(&mut host).run_source(source);
         let mut st = self.lock();
         let error = result.err();
         if let Some(e) = &error {
             let text = e.to_string();
+            tracing::info!(program_id = id, "program ended: {text}");
             match e.kind {
                 ScriptErrorKind::Stopped => st.push_log("controller", text),
                 _ => st.push_log("URScript", text),
@@ -1003,6 +1025,7 @@ impl Controller {
         let mut host = ControllerHost {
             controller: self.clone(),
             program_id: None,
+            kill: None,
         };
         let result = Interpreter::new(&mut host).run_source(source);
         if let Err(e) = &result {
@@ -1159,6 +1182,34 @@ impl Controller {
         use evade_ur::rtde::wire::Value as W;
         let mut st = self.lock();
         let time = st.time;
+        // (mask, value) per output group: standard (bit 0), configurable (8), tool (16)
+        let mut groups = [(0u8, 0u8); 3];
+        for (name, v) in values {
+            if let W::Uint8(x) = v {
+                let slot = match name.as_str() {
+                    "standard_digital_output_mask" => Some((0, true)),
+                    "standard_digital_output" => Some((0, false)),
+                    "configurable_digital_output_mask" => Some((1, true)),
+                    "configurable_digital_output" => Some((1, false)),
+                    "tool_digital_output_mask" => Some((2, true)),
+                    "tool_digital_output" => Some((2, false)),
+                    _ => None,
+                };
+                if let Some((g, is_mask)) = slot {
+                    if is_mask {
+                        groups[g].0 = *x;
+                    } else {
+                        groups[g].1 = *x;
+                    }
+                }
+            }
+        }
+        for (g, (mask, value)) in groups.into_iter().enumerate() {
+            let mask = if g == 2 { mask & 0b11 } else { mask };
+            let shift = 8 * g as u32;
+            let m = u64::from(mask) << shift;
+            st.digital_outputs = (st.digital_outputs & !m) | ((u64::from(value) << shift) & m);
+        }
         for (name, v) in values {
             st.input_updated.insert(name.clone(), time);
             let reg = &mut st.registers;
@@ -1206,10 +1257,15 @@ struct ControllerHost {
     /// `None`: a secondary (`sec`) program, which runs beside the main one and may neither
     /// move the arm nor wait.
     program_id: Option<u64>,
+    /// Set when this host's URScript thread is killed (`kill h`, or its program ended).
+    kill: Option<Arc<AtomicBool>>,
 }
 
 impl ControllerHost {
     fn check(&self, st: &State) -> Result<(), HostError> {
+        if self.kill.as_ref().is_some_and(|k| k.load(Ordering::SeqCst)) {
+            return Err(HostError::Stopped("thread killed".into()));
+        }
         let Some(program_id) = self.program_id else {
             if self.controller.is_shutting_down() {
                 return Err(HostError::Stopped("controller shutting down".into()));
@@ -1277,6 +1333,27 @@ impl ControllerHost {
 }
 
 impl Host for ControllerHost {
+    fn set_digital_out(&mut self, bit: u32, value: bool) {
+        let mut st = self.controller.lock();
+        if value {
+            st.digital_outputs |= 1 << bit;
+        } else {
+            st.digital_outputs &= !(1 << bit);
+        }
+    }
+
+    fn digital_outputs(&self) -> u64 {
+        self.controller.lock().digital_outputs
+    }
+
+    fn thread_host(&self, kill: Arc<AtomicBool>) -> Self {
+        ControllerHost {
+            controller: self.controller.clone(),
+            program_id: self.program_id,
+            kill: Some(kill),
+        }
+    }
+
     fn poll(&mut self) -> Result<(), HostError> {
         if self.program_id.is_none() {
             return self.check(&self.controller.lock());

@@ -16,12 +16,20 @@
 //! - `servoj`: proportional tracking of the latest target with gain `gain / (300 · lookahead_time)`
 //!   plus feed-forward of the target's velocity (from consecutive targets); a UR controller's
 //!   exact lookahead filter is not public, this reproduces its first-order behaviour.
-//! - `speedj`: the joints accelerate to the requested velocities; `stopj`: they decelerate.
+//! - `speedj`: the joints accelerate to the requested velocities; `stopj(a)`: every joint
+//!   decelerates at `a` (rad/s², up to [`MAX_STOP_DECELERATION`]) until at rest, so a joint
+//!   at speed `v` stops within `v²/2a` — the stop distance evade's live loop plans with.
+//! - Speed slider (RTDE `speed_slider_fraction` `s`): the trajectory clock runs at `s` × real
+//!   time for every motion (velocities scale by `s`, accelerations by `s²`), as the
+//!   controller's speed scaling does; `s = 0` holds the arm where it is.
 
 // per-joint loops index several arrays at once
 #![allow(clippy::needless_range_loop)]
 
 use evade_kinematics::{Arm, Joints, Pose, rotation_from_rotvec, rotvec_from_rotation};
+
+/// The highest deceleration `stopj(a)` applies, rad/s² (a larger `a` is clamped to it).
+pub const MAX_STOP_DECELERATION: f64 = 20.0;
 
 /// A motion command as a URScript program (or an in-process caller) issues it.
 #[derive(Clone, Debug, PartialEq)]
@@ -451,7 +459,14 @@ impl Motion {
             }
             Motion::Stop { acceleration } => {
                 for j in 0..6 {
-                    let a = acceleration.min(limits.max_acceleration[j]).max(1e-6);
+                    // `stopj(a)` decelerates at `a` (up to what a joint can brake); a stop
+                    // without a deceleration (program end) at the joint's limit
+                    let a = if acceleration.is_finite() {
+                        acceleration.min(MAX_STOP_DECELERATION)
+                    } else {
+                        limits.max_acceleration[j]
+                    }
+                    .max(1e-6);
                     (state.q[j], state.qd[j]) =
                         step_velocity(state.q[j], state.qd[j], 0.0, limits.max_speed[j], a, dt);
                 }

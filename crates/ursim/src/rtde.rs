@@ -445,6 +445,7 @@ pub fn output_value(name: &str, snap: &Snapshot, controller: &Controller) -> W {
             snap.speed_fraction
         }),
         "target_speed_fraction" => W::Double(snap.speed_fraction),
+        "actual_digital_output_bits" => W::Uint64(snap.digital_outputs),
         "actual_main_voltage" => W::Double(48.0),
         "actual_robot_voltage" => W::Double(if powered { 48.0 } else { 0.0 }),
         "actual_robot_current" => W::Double(if powered { 0.4 } else { 0.0 }),

@@ -1,6 +1,6 @@
 //! The URScript syntax tree: statements and expressions, each carrying its source line.
 
-use std::rc::Rc;
+use std::sync::Arc;
 
 /// Binary operators.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -82,7 +82,7 @@ pub enum ExprKind {
     /// `True` / `False`.
     Bool(bool),
     /// String literal.
-    Str(Rc<str>),
+    Str(Arc<str>),
     /// `[a, b, …]`
     List(Vec<Expr>),
     /// `p[x, y, z, rx, ry, rz]`
@@ -180,9 +180,9 @@ pub enum StmtKind {
         body: Vec<Stmt>,
     },
     /// `def` / `sec`.
-    Def(Rc<FuncDef>),
+    Def(Arc<FuncDef>),
     /// `thread name(): … end`.
-    Thread(Rc<FuncDef>),
+    Thread(Arc<FuncDef>),
     /// `handle = run name()`.
     Run {
         /// Variable receiving the thread handle.

@@ -3,7 +3,10 @@
 //! the program advances in step with the simulated arm.
 
 use std::collections::{HashMap, HashSet};
-use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::Duration;
 
 use evade_kinematics::{Arm, Pose};
 
@@ -50,8 +53,14 @@ pub struct Readout {
     pub target_tcp: [f64; 6],
 }
 
-/// The controller as the interpreter sees it.
-pub trait Host {
+/// The controller as the interpreter sees it. One host per URScript thread: `run t()` asks
+/// the program's host for a sibling with [`Host::thread_host`].
+pub trait Host: Send + 'static {
+    /// A host for a URScript thread of the same program, stopped (its blocking calls return
+    /// [`HostError::Stopped`]) once `kill` is set.
+    fn thread_host(&self, kill: Arc<AtomicBool>) -> Self
+    where
+        Self: Sized;
     /// Called before every statement; `Err` stops the program.
     fn poll(&mut self) -> Result<(), HostError>;
     /// Execute a motion (blocking as the URScript function does).
@@ -83,6 +92,10 @@ pub trait Host {
     ) -> Result<(), HostError>;
     /// Controller period, s.
     fn step_time(&self) -> f64;
+    /// Set digital output bit `bit` (standard 0–7, configurable 8–15, tool 16–17).
+    fn set_digital_out(&mut self, bit: u32, value: bool);
+    /// The digital outputs, one bit each as in [`Host::set_digital_out`].
+    fn digital_outputs(&self) -> u64;
 }
 
 /// Statements a program may run without a blocking call before it is declared stuck.
@@ -103,12 +116,39 @@ struct Frame {
     declared_global: HashSet<String>,
 }
 
-/// One program run.
+/// Most URScript threads one program may have running at once.
+pub const MAX_THREADS: usize = 32;
+
+/// What the threads of one program share: the thread table and the critical section.
+#[derive(Default)]
+struct Threads {
+    table: Mutex<ThreadTable>,
+    /// Owner (thread id, 0 = main) and nesting depth of `enter_critical`.
+    critical: Mutex<Option<(i64, usize)>>,
+    critical_cv: Condvar,
+}
+
+#[derive(Default)]
+struct ThreadTable {
+    next: i64,
+    running: HashMap<i64, (Arc<AtomicBool>, JoinHandle<()>)>,
+    /// The first run-time error of a thread: it ends the program.
+    failure: Option<ScriptError>,
+}
+
+fn lock_of<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// One program run (its main thread, or one of its URScript threads).
 pub struct Interpreter<'h, H: Host> {
     host: &'h mut H,
-    globals: HashMap<String, Value>,
-    functions: HashMap<String, Rc<FuncDef>>,
-    threads: HashMap<String, Rc<FuncDef>>,
+    globals: Arc<Mutex<HashMap<String, Value>>>,
+    functions: HashMap<String, Arc<FuncDef>>,
+    threads: HashMap<String, Arc<FuncDef>>,
+    shared: Arc<Threads>,
+    /// This thread's id (0: the main program).
+    thread_id: i64,
     frames: Vec<Frame>,
     sockets: Sockets,
     steps: u64,
@@ -123,9 +163,11 @@ impl<'h, H: Host> Interpreter<'h, H> {
     pub fn new(host: &'h mut H) -> Self {
         Interpreter {
             host,
-            globals: HashMap::new(),
+            globals: Arc::new(Mutex::new(HashMap::new())),
             functions: HashMap::new(),
             threads: HashMap::new(),
+            shared: Arc::new(Threads::default()),
+            thread_id: 0,
             frames: Vec::new(),
             sockets: Sockets::default(),
             steps: 0,
@@ -139,7 +181,175 @@ impl<'h, H: Host> Interpreter<'h, H> {
         let program = parse_program(src)?;
         let result = self.run_program(&program);
         self.sockets.close_all();
-        result
+        self.leave_critical();
+        // the program's end ends its threads (as on the controller)
+        let running: Vec<_> = lock_of(&self.shared.table).running.drain().collect();
+        for (_, (kill, handle)) in running {
+            kill.store(true, Ordering::SeqCst);
+            let _ = handle.join();
+        }
+        let failure = lock_of(&self.shared.table).failure.take();
+        match (result, failure) {
+            (Err(e), _) if e.kind != ScriptErrorKind::Stopped => Err(e),
+            (_, Some(f)) => Err(f),
+            (r, None) => r,
+        }
+    }
+
+    /// `h = run t()`: start thread `name` on its own OS thread with its own host; returns the
+    /// handle (an integer ≥ 1).
+    fn spawn_thread(&mut self, name: &str, line: usize) -> R<Value> {
+        let Some(def) = self.threads.get(name).cloned() else {
+            return Err(ScriptError::runtime(
+                line,
+                format!("`run {name}()`: `{name}` is not a thread of this program"),
+            ));
+        };
+        let mut table = lock_of(&self.shared.table);
+        table.running.retain(|_, (_, h)| !h.is_finished());
+        if table.running.len() >= MAX_THREADS {
+            return Err(ScriptError::runtime(
+                line,
+                format!("`run {name}()`: more than {MAX_THREADS} threads running"),
+            ));
+        }
+        table.next += 1;
+        let id = table.next;
+        let kill = Arc::new(AtomicBool::new(false));
+        let host = self.host.thread_host(kill.clone());
+        let globals = self.globals.clone();
+        let functions = self.functions.clone();
+        let threads = self.threads.clone();
+        let shared = self.shared.clone();
+        let spawned = std::thread::Builder::new()
+            .name(format!("urscript-thread-{name}"))
+            .stack_size(16 << 20)
+            .spawn(move || {
+                let mut host = host;
+                let mut it = Interpreter {
+                    host: &mut host,
+                    globals,
+                    functions,
+                    threads,
+                    shared: shared.clone(),
+                    thread_id: id,
+                    frames: vec![Frame::default()],
+                    sockets: Sockets::default(),
+                    steps: 0,
+                    line: def.line,
+                };
+                let result = it.call_user(&def, Vec::new(), Vec::new(), def.line);
+                it.sockets.close_all();
+                it.leave_critical();
+                if let Err(e) = result
+                    && e.kind != ScriptErrorKind::Stopped
+                {
+                    let mut table = lock_of(&shared.table);
+                    if table.failure.is_none() {
+                        table.failure = Some(ScriptError {
+                            message: format!("in thread `{}`: {}", def.name, e.message),
+                            ..e
+                        });
+                    }
+                }
+            });
+        match spawned {
+            Ok(handle) => {
+                table.running.insert(id, (kill, handle));
+                Ok(Value::Int(id))
+            }
+            Err(e) => Err(ScriptError::runtime(
+                line,
+                format!("`run {name}()`: cannot start a thread: {e}"),
+            )),
+        }
+    }
+
+    /// `kill h`: stop thread `h` and wait for it to end (its blocking call returns within a
+    /// controller tick). A handle that is not a running thread (`0`, an ended thread) is
+    /// nothing to kill, as on the controller.
+    fn kill_thread(&mut self, handle: &Value) {
+        let Value::Int(id) = handle else { return };
+        let entry = lock_of(&self.shared.table).running.remove(id);
+        if let Some((kill, join)) = entry {
+            kill.store(true, Ordering::SeqCst);
+            self.shared.critical_cv.notify_all();
+            let _ = join.join();
+        }
+    }
+
+    /// `join h`: wait (on the controller clock) until thread `h` ends.
+    fn join_thread(&mut self, handle: &Value, line: usize) -> R<()> {
+        let Value::Int(id) = handle else {
+            return Ok(());
+        };
+        loop {
+            let finished = match lock_of(&self.shared.table).running.get(id) {
+                None => true,
+                Some((_, h)) => h.is_finished(),
+            };
+            if finished {
+                let entry = lock_of(&self.shared.table).running.remove(id);
+                if let Some((_, h)) = entry {
+                    let _ = h.join();
+                }
+                return Ok(());
+            }
+            let r = self.host.sync();
+            self.yielded();
+            r.map_err(|e| self.host_err(line, e))?;
+        }
+    }
+
+    /// `enter_critical`: wait until no other thread is in a critical section (re-entrant).
+    fn enter_critical(&mut self, line: usize) -> R<()> {
+        let mut owner = lock_of(&self.shared.critical);
+        loop {
+            match *owner {
+                None => {
+                    *owner = Some((self.thread_id, 1));
+                    return Ok(());
+                }
+                Some((who, depth)) if who == self.thread_id => {
+                    *owner = Some((who, depth + 1));
+                    return Ok(());
+                }
+                Some(_) => {
+                    owner = self
+                        .shared
+                        .critical_cv
+                        .wait_timeout(owner, Duration::from_millis(1))
+                        .map(|(g, _)| g)
+                        .unwrap_or_else(|p| p.into_inner().0);
+                    drop(owner);
+                    self.host.poll().map_err(|e| self.host_err(line, e))?;
+                    owner = lock_of(&self.shared.critical);
+                }
+            }
+        }
+    }
+
+    /// `exit_critical`.
+    fn exit_critical(&mut self) {
+        let mut owner = lock_of(&self.shared.critical);
+        if let Some((who, depth)) = *owner
+            && who == self.thread_id
+        {
+            *owner = if depth > 1 {
+                Some((who, depth - 1))
+            } else {
+                None
+            };
+            self.shared.critical_cv.notify_all();
+        }
+    }
+
+    fn leave_critical(&mut self) {
+        let mut owner = lock_of(&self.shared.critical);
+        if matches!(*owner, Some((who, _)) if who == self.thread_id) {
+            *owner = None;
+            self.shared.critical_cv.notify_all();
+        }
     }
 
     fn run_program(&mut self, program: &[Stmt]) -> R<()> {
@@ -200,6 +410,11 @@ impl<'h, H: Host> Interpreter<'h, H> {
                 ),
             ));
         }
+        if self.thread_id == 0
+            && let Some(f) = lock_of(&self.shared.table).failure.clone()
+        {
+            return Err(f);
+        }
         self.host.poll().map_err(|e| self.host_err(line, e))
     }
 
@@ -222,10 +437,18 @@ impl<'h, H: Host> Interpreter<'h, H> {
         self.tick(line)?;
         match &stmt.kind {
             StmtKind::Expr(e) => {
-                if let ExprKind::Name(n) = &e.kind
-                    && matches!(n.as_str(), "enter_critical" | "exit_critical")
-                {
-                    return Ok(Flow::Normal);
+                if let ExprKind::Name(n) = &e.kind {
+                    match n.as_str() {
+                        "enter_critical" => {
+                            self.enter_critical(line)?;
+                            return Ok(Flow::Normal);
+                        }
+                        "exit_critical" => {
+                            self.exit_critical();
+                            return Ok(Flow::Normal);
+                        }
+                        _ => {}
+                    }
                 }
                 self.eval(e)?;
             }
@@ -264,21 +487,21 @@ impl<'h, H: Host> Interpreter<'h, H> {
             StmtKind::Thread(d) => {
                 self.threads.insert(d.name.clone(), d.clone());
             }
-            StmtKind::Run { thread, .. } => {
-                return Err(ScriptError::runtime(
-                    line,
-                    format!(
-                        "`run {thread}()`: URScript threads are not supported by the simulated controller"
-                    ),
-                ));
+            StmtKind::Run {
+                handle,
+                thread,
+                scope,
+            } => {
+                let h = self.spawn_thread(thread, line)?;
+                self.assign(&Target::Name(handle.clone()), h, *scope, line)?;
             }
-            StmtKind::Join(h) | StmtKind::Kill(h) => {
-                return Err(ScriptError::runtime(
-                    line,
-                    format!(
-                        "`join`/`kill {h}`: URScript threads are not supported by the simulated controller"
-                    ),
-                ));
+            StmtKind::Join(h) => {
+                let v = self.lookup(h, line)?;
+                self.join_thread(&v, line)?;
+            }
+            StmtKind::Kill(h) => {
+                let v = self.lookup(h, line)?;
+                self.kill_thread(&v);
             }
             StmtKind::Return(e) => {
                 let v = match e {
@@ -324,7 +547,7 @@ impl<'h, H: Host> Interpreter<'h, H> {
             Some(f) => {
                 self.frames.len() == 1
                     || f.declared_global.contains(name)
-                    || (!f.locals.contains_key(name) && self.globals.contains_key(name))
+                    || (!f.locals.contains_key(name) && lock_of(&self.globals).contains_key(name))
             }
         }
     }
@@ -335,14 +558,14 @@ impl<'h, H: Host> Interpreter<'h, H> {
                 match scope {
                     Some(true) => {
                         self.frame().declared_global.insert(name.clone());
-                        self.globals.insert(name.clone(), v);
+                        lock_of(&self.globals).insert(name.clone(), v);
                     }
                     Some(false) => {
                         self.frame().locals.insert(name.clone(), v);
                     }
                     None => {
                         if self.is_global_here(name) {
-                            self.globals.insert(name.clone(), v);
+                            lock_of(&self.globals).insert(name.clone(), v);
                         } else {
                             self.frame().locals.insert(name.clone(), v);
                         }
@@ -353,8 +576,10 @@ impl<'h, H: Host> Interpreter<'h, H> {
             Target::Index(name, index) => {
                 let idx = self.eval(index)?;
                 let global = self.is_global_here(name);
+                let globals = self.globals.clone();
+                let mut guard = lock_of(&globals);
                 let slot = if global {
-                    self.globals.get_mut(name)
+                    guard.get_mut(name)
                 } else {
                     self.frames.last_mut().and_then(|f| f.locals.get_mut(name))
                 };
@@ -410,7 +635,7 @@ impl<'h, H: Host> Interpreter<'h, H> {
         {
             return Ok(v.clone());
         }
-        if let Some(v) = self.globals.get(name) {
+        if let Some(v) = lock_of(&self.globals).get(name) {
             return Ok(v.clone());
         }
         // variables of enclosing (calling) functions, innermost first
@@ -553,7 +778,7 @@ impl<'h, H: Host> Interpreter<'h, H> {
 
     fn call_user(
         &mut self,
-        f: &Rc<FuncDef>,
+        f: &Arc<FuncDef>,
         pos: Vec<Value>,
         named: Vec<(String, Value)>,
         line: usize,
@@ -768,6 +993,98 @@ impl<'h, H: Host> Interpreter<'h, H> {
                             format!("get_inverse_kin: no solution for p{x:?}"),
                         ));
                     }
+                }
+            }
+            "get_inverse_kin_has_solution" => {
+                let x = a.pose(0, "pose")?;
+                let qnear = match a.opt(1, "qnear") {
+                    Some(_) => a.vec6(1, "qnear")?,
+                    None => self.host.readout().actual_q,
+                };
+                a.finish(4)?;
+                Value::Bool(
+                    self.host
+                        .arm()
+                        .ik_nearest(&Pose::from_ur(x), &qnear)
+                        .is_some(),
+                )
+            }
+            "is_within_safety_limits" => {
+                // joints: within the joint position limits; a pose: reachable (an IK solution
+                // within the limits). The safety planes and tool limits of an installation are
+                // not simulated.
+                let arm = self.host.arm();
+                let v = a.any(0, "pose")?;
+                a.finish(1)?;
+                let ok = match v {
+                    Value::Pose(p) => arm
+                        .ik_nearest(&Pose::from_ur(p), &self.host.readout().actual_q)
+                        .is_some(),
+                    other => {
+                        let q = other.as_vector6().ok_or_else(|| {
+                            ScriptError::runtime(
+                                line,
+                                format!(
+                                    "is_within_safety_limits: expected a pose or 6 joint values, got {other}"
+                                ),
+                            )
+                        })?;
+                        arm.model.limit_violation(&q).is_none()
+                    }
+                };
+                Value::Bool(ok)
+            }
+            "is_steady" => {
+                a.finish(0)?;
+                Value::Bool(self.host.readout().actual_qd.iter().all(|v| v.abs() < 1e-4))
+            }
+            "force_mode_set_gain_scaling" | "force_mode_set_damping" => {
+                // parameters of force mode; force mode itself is not simulated (`force_mode`
+                // is a runtime error), so they only need to be valid
+                let (pname, lo, hi) = if name == "force_mode_set_damping" {
+                    ("damping", 0.0, 1.0)
+                } else {
+                    ("scaling", 0.0, 2.0)
+                };
+                let x = a.num(0, pname, None)?;
+                a.finish(1)?;
+                if !(lo..=hi).contains(&x) {
+                    return Err(ScriptError::runtime(
+                        line,
+                        format!("{name}({x}): `{pname}` must be within [{lo}, {hi}]"),
+                    ));
+                }
+                Value::None
+            }
+            "set_standard_digital_out"
+            | "set_configurable_digital_out"
+            | "set_tool_digital_out"
+            | "get_standard_digital_out"
+            | "get_configurable_digital_out"
+            | "get_tool_digital_out" => {
+                let (base, count) = if name.contains("standard") {
+                    (0, 8)
+                } else if name.contains("configurable") {
+                    (8, 8)
+                } else {
+                    (16, 2)
+                };
+                let n = a.int(0, "n")?;
+                if !(0..count).contains(&n) {
+                    return Err(ScriptError::runtime(
+                        line,
+                        format!("{name}: output {n} outside 0…{}", count - 1),
+                    ));
+                }
+                let bit = base + n as u32;
+                if name.starts_with("set_") {
+                    let b = a.boolean(1, "b")?;
+                    a.finish(2)?;
+                    self.host.set_digital_out(bit, b);
+                    Value::None
+                } else {
+                    a.finish(1)?;
+                    Value::Bool(self.host.digital_outputs() >> bit & 1 == 1)
                 }
             }
             "get_steptime" => {

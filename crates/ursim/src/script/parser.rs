@@ -1,7 +1,7 @@
 //! Recursive-descent URScript parser: tokens → [`Stmt`]s. Nesting is bounded so hostile input
 //! cannot overflow the stack.
 
-use std::rc::Rc;
+use std::sync::Arc;
 
 use super::ScriptError;
 use super::ast::{BinOp, Expr, ExprKind, FuncDef, Stmt, StmtKind, Target, UnOp};
@@ -209,7 +209,7 @@ impl Parser {
                 self.expect_punct(":", &format!("after `{word} {name}(…)`"))?;
                 let body = self.block(&word, line, &["end"])?;
                 self.eat_word("end");
-                let def = Rc::new(FuncDef {
+                let def = Arc::new(FuncDef {
                     name,
                     params,
                     body,

@@ -1,7 +1,7 @@
 //! URScript run-time values.
 
 use std::fmt;
-use std::rc::Rc;
+use std::sync::Arc;
 
 /// A URScript value.
 #[derive(Clone, Debug, PartialEq)]
@@ -15,7 +15,7 @@ pub enum Value {
     /// Boolean.
     Bool(bool),
     /// String.
-    Str(Rc<str>),
+    Str(Arc<str>),
     /// A list (joint vectors are lists of six floats).
     List(Vec<Value>),
     /// A pose `p[x, y, z, rx, ry, rz]` (metres, rotation vector).
