@@ -919,6 +919,13 @@ impl Controller {
         self.lock().registers.get(id)
     }
 
+    /// Set the speed slider (what RTDE input `speed_slider_fraction` does), clamped to 0…1:
+    /// every motion's trajectory clock runs at this fraction of real time.
+    pub fn set_speed_fraction(&self, fraction: f64) {
+        let f = if fraction.is_finite() { fraction } else { 1.0 };
+        self.lock().speed_fraction = f.clamp(0.0, 1.0);
+    }
+
     /// Write a register (any direction: tests and in-process callers may set inputs).
     pub fn set_register(&self, id: RegisterId, value: RegisterValue) -> bool {
         self.lock().registers.set(id, value)

@@ -746,6 +746,36 @@ mod tests {
     }
 
     #[test]
+    fn stopj_decelerates_at_the_requested_rate() {
+        let arm = Arm::without_tool(RobotModel::ur3());
+        let lim = limits();
+        let dt = 0.002;
+        for a in [0.5, 2.0, 8.0] {
+            let v0 = 1.0;
+            let mut state = JointState {
+                q: [0.0; 6],
+                qd: [v0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                qdd: [0.0; 6],
+            };
+            let mut m = Motion::Stop { acceleration: a };
+            let mut ticks = 0;
+            while !state.is_still(0.0) {
+                m.step(&mut state, &lim, dt, &arm);
+                ticks += 1;
+                assert!(ticks < 100_000);
+            }
+            let t = ticks as f64 * dt;
+            assert!((t - v0 / a).abs() <= dt, "a = {a}: stopped after {t} s");
+            let d = v0 * v0 / (2.0 * a);
+            assert!(
+                (state.q[0] - d).abs() < v0 * dt,
+                "a = {a}: {} vs {d}",
+                state.q[0]
+            );
+        }
+    }
+
+    #[test]
     fn servo_tracks_a_moving_target() {
         let arm = Arm::without_tool(RobotModel::ur3());
         let lim = limits();

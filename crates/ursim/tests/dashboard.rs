@@ -34,6 +34,11 @@ fn replies_are_the_controllers_strings() {
         "URSoftware 5.11.1.108318 (Simulated)",
     );
     check(&mut d, "is in remote control", "true");
+    check(&mut d, "get serial number", "20210300001");
+    check(&mut d, "get robot model", "UR3");
+    check(&mut d, "version", "URSoftware 5.11.1.108318 (Simulated)");
+    check(&mut d, "get operational mode", "NONE");
+    check(&mut d, "close safety popup", "closing safety popup");
     check(&mut d, "running", "Program running: false");
     check(&mut d, "programState", "STOPPED <unnamed>");
     check(&mut d, "get loaded program", "No program loaded");
@@ -110,4 +115,24 @@ fn garbage_and_long_lines_close_only_that_connection() {
     }));
     sim.stop();
     sim2.stop();
+}
+
+#[test]
+fn a_cb3_answers_as_a_cb3() {
+    let sim = start(Config::for_tests().with_rate(125.0));
+    let (mut d, _) = Dashboard::connect(sim.ports().dashboard);
+    assert_eq!(
+        d.ask("PolyscopeVersion"),
+        "URSoftware 3.15.7.106331 (Simulated)"
+    );
+    assert_eq!(d.ask("get serial number"), "20170300001");
+    assert_eq!(
+        d.ask("is in remote control"),
+        "could not understand: 'is in remote control'"
+    );
+    assert_eq!(
+        d.ask("get operational mode"),
+        "could not understand: 'get operational mode'"
+    );
+    sim.stop();
 }

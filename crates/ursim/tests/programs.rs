@@ -136,7 +136,14 @@ fn runtime_and_compile_errors_name_line_and_construct() {
         "def p():\n  t = run worker()\nend\n",
         ScriptErrorKind::Runtime,
         2,
-        "threads",
+        "`worker` is not a thread",
+    );
+    // an unsupported function in a thread ends the program, naming function and line
+    check(
+        "def p():\n  thread t():\n    sync()\n    force_mode(p[0,0,0,0,0,0], [0,0,1,0,0,0], [0,0,5,0,0,0], 2, [0.1,0.1,0.1,0.1,0.1,0.1])\n  end\n  h = run t()\n  while True:\n    sync()\n  end\nend\n",
+        ScriptErrorKind::Runtime,
+        4,
+        "`force_mode()` is not defined",
     );
     // a correct program with functions, globals, lists, poses, strings, elif
     let ok = run_to_end(
@@ -460,5 +467,88 @@ fn programs_arrive_over_the_primary_and_secondary_interfaces() {
         |_| c.register(evade_ursim::registers::RegisterId::OutputInt(3))
             == Some(evade_ursim::registers::RegisterValue::Int(11))
     ));
+    sim.stop();
+}
+
+#[test]
+fn threads_share_globals_run_on_the_clock_and_are_killed() {
+    let sim = start_default();
+    let c = sim.controller().clone();
+    // a thread counts ticks into a global; the main program waits for it, kills it, and
+    // reports through registers that the count stopped and that killing `0` is nothing
+    let program = "def p():\n  global n = 0\n  thread counter():\n    while True:\n      enter_critical\n      n = n + 1\n      exit_critical\n      sync()\n    end\n  end\n  \
+                   global h = run counter()\n  while n < 50:\n    sync()\n  end\n  kill h\n  z = 0\n  kill z\n  m = n\n  sleep(0.1)\n  \
+                   write_output_integer_register(0, n - m)\n  write_output_integer_register(1, h)\n  write_output_integer_register(2, m)\nend\n";
+    assert_eq!(run_to_end(&sim, program), None);
+    use evade_ursim::registers::{RegisterId, RegisterValue};
+    assert_eq!(
+        c.register(RegisterId::OutputInt(0)),
+        Some(RegisterValue::Int(0)),
+        "the killed thread stopped counting"
+    );
+    assert_eq!(
+        c.register(RegisterId::OutputInt(1)),
+        Some(RegisterValue::Int(1))
+    );
+    match c.register(RegisterId::OutputInt(2)) {
+        Some(RegisterValue::Int(m)) => assert!((50..60).contains(&m), "count {m}"),
+        other => panic!("register 2: {other:?}"),
+    }
+    // a thread that moves the arm while the main program feeds its target (ur_rtde's servo
+    // thread pattern); the program's end kills the thread
+    let start = c.snapshot().joints.q;
+    let mut target = start;
+    target[0] += 0.02;
+    let program = format!(
+        "def p():\n  global goal = get_actual_joint_positions()\n  thread servo():\n    while True:\n      servoj(goal, t=0.002, lookahead_time=0.1, gain=300)\n    end\n  end\n  \
+         s = run servo()\n  goal = {target:?}\n  sleep(2.0)\nend\n"
+    );
+    assert_eq!(run_to_end(&sim, &program), None);
+    let q = c.snapshot().joints.q;
+    assert!(
+        (0..6).all(|j| (q[j] - target[j]).abs() < 1e-3),
+        "the servo thread moved the arm: {q:?}"
+    );
+    sim.stop();
+}
+
+#[test]
+fn digital_outputs_and_the_speed_slider() {
+    let sim = start_default();
+    let c = sim.controller().clone();
+    let program = "def p():\n  set_standard_digital_out(3, True)\n  set_tool_digital_out(1, True)\n  \
+                   if get_standard_digital_out(3) and not get_standard_digital_out(2):\n    write_output_integer_register(0, 1)\n  end\nend\n";
+    assert_eq!(run_to_end(&sim, program), None);
+    let expected = (1u64 << 3) | (1 << 17);
+    assert!(
+        c.wait_until(TIMEOUT, |s| s.snapshot.digital_outputs == expected),
+        "outputs {:#x}",
+        c.snapshot().digital_outputs
+    );
+    use evade_ursim::registers::{RegisterId, RegisterValue};
+    assert_eq!(
+        c.register(RegisterId::OutputInt(0)),
+        Some(RegisterValue::Int(1))
+    );
+    let err = run_to_end(&sim, "def p():\n  set_tool_digital_out(2, True)\nend\n").unwrap();
+    assert!(
+        err.to_string().contains("set_tool_digital_out: output 2"),
+        "{err}"
+    );
+    // at half speed a movej takes twice the controller time
+    let timed = |sim: &evade_ursim::Handle, target: f64| {
+        let t0 = sim.controller().snapshot().time;
+        let p =
+            format!("def p():\n  movej([{target}, -1.57, 0, -1.57, 0, 0], a=1.0, v=1.0)\nend\n");
+        assert_eq!(run_to_end(sim, &p), None);
+        sim.controller().snapshot().time - t0
+    };
+    let full = timed(&sim, 0.5);
+    c.set_speed_fraction(0.5);
+    let half = timed(&sim, 0.0);
+    assert!(
+        (half / full - 2.0).abs() < 0.1,
+        "{half} s at 0.5 vs {full} s at 1.0"
+    );
     sim.stop();
 }

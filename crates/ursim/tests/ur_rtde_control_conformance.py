@@ -95,7 +95,8 @@ def main():
     receive = rtde_receive.RTDEReceiveInterface(args.host)
     io = rtde_io.RTDEIOInterface(args.host)
 
-    # --- moveJ: near the seed cell's start, elbow bent, tool down
+    # --- moveJ: near the seed cell's start, elbow bent, tool down; every motion below stays
+    # clear of the seed cell's objects (base rotations toward -0.7 rad from here)
     q1 = [-0.778, -1.484, 1.995, -2.082, -1.371, 0.592]
     check(control.moveJ(q1, 1.0, 1.4), "moveJ returned True")
     check(max_diff(receive.getActualQ(), q1) < JOINT_TOL, f"moveJ arrived: {receive.getActualQ()}")
@@ -116,11 +117,11 @@ def main():
     for i in range(n + 1):
         t_start = control.initPeriod()
         q = list(q1)
-        q[0] = q1[0] + 0.2 * i / n
+        q[0] = q1[0] - 0.2 * i / n
         control.servoJ(q, 0.5, 0.5, 0.002, 0.1, 300)
         control.waitPeriod(t_start)
     target = list(q1)
-    target[0] += 0.2
+    target[0] -= 0.2
     # hold the last target a little so the lookahead filter settles, then stop
     for _ in range(250):
         t_start = control.initPeriod()
@@ -130,19 +131,19 @@ def main():
     check(max_diff(receive.getActualQ(), target) < JOINT_TOL, f"servoJ tracked to {receive.getActualQ()}")
     # --- speedJ then speedStop
     before = receive.getActualQ()
-    control.speedJ([0.2, 0, 0, 0, 0, 0], 1.0, 0.0)
+    control.speedJ([-0.2, 0, 0, 0, 0, 0], 1.0, 0.0)
     time.sleep(1.0)
     moving = receive.getActualQd()
     control.speedStop(2.0)
     wait_for(lambda: max(abs(v) for v in receive.getActualQd()) < 1e-6, 3.0)
     after = receive.getActualQ()
-    check(abs(moving[0] - 0.2) < 1e-3, f"speedJ reached 0.2 rad/s on joint 1: {moving[0]:.4f}")
-    check(after[0] - before[0] > 0.15, f"speedJ moved joint 1 by {after[0] - before[0]:.3f} rad")
+    check(abs(moving[0] + 0.2) < 1e-3, f"speedJ reached -0.2 rad/s on joint 1: {moving[0]:.4f}")
+    check(before[0] - after[0] > 0.15, f"speedJ moved joint 1 by {after[0] - before[0]:.3f} rad")
     check(max(abs(v) for v in receive.getActualQd()) < 1e-6, "speedStop stopped the arm")
     # --- asynchronous moveJ, then stopJ(a): it decelerates at a
     check(control.moveJ(q1, 1.0, 1.4), "moveJ back")
     far = list(q1)
-    far[0] -= 1.0
+    far[0] -= 0.7
     samples = []
     sampling = [True]
 
@@ -225,6 +226,7 @@ def main():
         dash.unlockProtectiveStop()
         check(wait_for(lambda: not receive.isProtectiveStopped()), "unlock protective stop")
         check(control.reuploadScript(), "reuploadScript after the protective stop")
+        check(wait_for(control.isProgramRunning), "isProgramRunning after the reupload")
         check(control.moveJ(q1, 1.0, 1.4), "moveJ away after the protective stop")
         check(max_diff(receive.getActualQ(), q1) < JOINT_TOL, "moveJ arrived after the protective stop")
     # --- disconnect

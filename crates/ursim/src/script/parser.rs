@@ -713,6 +713,54 @@ mod tests {
     }
 
     #[test]
+    fn parses_the_constructs_of_ur_rtde_s_control_script() {
+        // a declaration's value on the next line after a comment, a declaration after a
+        // statement on one line, `global h = run t()`, a parameter named `p` indexed, an
+        // empty `elif` body
+        let prog = parse_program(
+            "def c():\n    global a = # float offset\n0    global b = # int offset\n0    global x = 2\n  \
+             thread t():\n    sync()\n  end\n  def s(p, f):\n    p[0] = p[0] * f\n    return p\n  end\n  \
+             global h = run t()\n  if a == 1:\n    kill h\n  elif a == 255:\n  end\nend\n",
+        )
+        .unwrap();
+        let StmtKind::Def(def) = &prog[0].kind else {
+            panic!("not a def")
+        };
+        let decls: Vec<_> = def.body[..3]
+            .iter()
+            .map(|s| match &s.kind {
+                StmtKind::Assign {
+                    target: Target::Name(n),
+                    value,
+                    scope: Some(true),
+                } => (n.clone(), value.kind.clone(), s.line),
+                other => panic!("not a global declaration: {other:?}"),
+            })
+            .collect();
+        assert_eq!(
+            decls,
+            vec![
+                ("a".into(), ExprKind::Int(0), 2),
+                ("b".into(), ExprKind::Int(0), 3),
+                ("x".into(), ExprKind::Int(2), 4),
+            ]
+        );
+        assert!(matches!(
+            &def.body[5].kind,
+            StmtKind::Run { handle, thread, scope: Some(true) } if handle == "h" && thread == "t"
+        ));
+        let StmtKind::Def(s) = &def.body[4].kind else {
+            panic!("not the def of s")
+        };
+        assert!(matches!(
+            &s.body[0].kind,
+            StmtKind::Assign { target: Target::Index(n, _), .. } if n == "p"
+        ));
+        // a pose literal still needs 6 values
+        assert!(parse_program("x = p[1, 2]\n").is_err());
+    }
+
+    #[test]
     fn compile_errors_name_line_and_construct() {
         let check = |src: &str, line: usize, needle: &str| {
             let e = parse_program(src).unwrap_err();
