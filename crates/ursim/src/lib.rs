@@ -19,7 +19,8 @@
 //!   a collision counter), tracking statistics, registers.
 //! - **URScript** ([`script`]): tokenizer → parser → syntax tree → tree-walking interpreter on
 //!   its own thread, advancing with the controller clock (motions, `sleep` and `sync` block on
-//!   controller ticks). The subset evade generates and the seed's follower program uses
+//!   controller ticks). The subset evade generates, the seed's follower program and
+//!   ur_rtde's control script use, URScript threads included
 //!   (including client sockets to a PC-side server); anything else is a compile or runtime
 //!   error naming line and construct.
 //!
@@ -36,7 +37,7 @@
 //!
 //! What it is not: not a physics simulator (no dynamics, no payload, no forces: currents and
 //! forces read zero or plausible constants), not a Polyscope (`.urp` files are not read;
-//! dashboard `load` takes URScript files from a program directory), no URScript threads, no
+//! dashboard `load` takes URScript files from a program directory), no
 //! robot-state stream on 30001/30002. The wire formats are `evade-ur`'s (client side); this crate
 //! only decides what a controller answers.
 //!

@@ -8,7 +8,7 @@ interface and commands it through RTDE input registers. Checked, with the receiv
 confirming where the arm went (1e-3 rad / 1 mm):
 
   connect, isProgramRunning, moveJ, moveL, getInverseKinematics, servoJ (2 s at 500 Hz),
-  speedJ + speedStop, an asynchronous moveJ stopped by stopJ(a) (the stop distance matches a
+  speedJ and speedL + speedStop, an asynchronous moveJ stopped by stopJ(a) (the stop distance matches a
   deceleration at a), reuploadScript, disconnect; RTDEIOInterface's speed slider, standard
   digital outputs and input registers; and, with --collide, a moveL into the loaded cell's
   table that ends in a protective stop that ur_rtde reports as such.
@@ -140,6 +140,18 @@ def main():
     check(abs(moving[0] + 0.2) < 1e-3, f"speedJ reached -0.2 rad/s on joint 1: {moving[0]:.4f}")
     check(before[0] - after[0] > 0.15, f"speedJ moved joint 1 by {after[0] - before[0]:.3f} rad")
     check(max(abs(v) for v in receive.getActualQd()) < 1e-6, "speedStop stopped the arm")
+    # --- speedL (tool speed in the base frame) then speedStop
+    check(control.moveJ(q1, 1.0, 1.4), "moveJ back")
+    before = receive.getActualTCPPose()
+    control.speedL([0, 0, 0.05, 0, 0, 0], 0.5, 0.0)
+    time.sleep(1.0)
+    tool_speed = receive.getActualTCPSpeed()
+    control.speedStop(2.0)
+    wait_for(lambda: max(abs(v) for v in receive.getActualQd()) < 1e-6, 3.0)
+    after = receive.getActualTCPPose()
+    check(abs(tool_speed[2] - 0.05) < 2e-3, f"speedL reached 0.05 m/s upwards: {tool_speed[:3]}")
+    check(dist3(after, [before[0], before[1], after[2]]) < 2e-3, f"speedL kept x, y: {after[:3]} from {before[:3]}")
+    check(after[2] - before[2] > 0.04, f"speedL moved the tool up {after[2] - before[2]:.3f} m")
     # --- asynchronous moveJ, then stopJ(a): it decelerates at a
     check(control.moveJ(q1, 1.0, 1.4), "moveJ back")
     far = list(q1)

@@ -917,6 +917,49 @@ impl<'h, H: Host> Interpreter<'h, H> {
                 a.finish(3)?;
                 return self.motion(line, MotionRequest::SpeedJ { qd, a: acc, t });
             }
+            "speedl" => {
+                // tool speed [vx, vy, vz, wx, wy, wz] in the base frame, re-resolved into joint
+                // speeds at every call (ur_rtde's speed thread calls it every tick): the joint
+                // speeds that move the TCP by `xd·h` in `h` = 10 ms, from the IK near the
+                // current joints; the tool acceleration `a` scales like the speeds
+                let xd = a.vec6(0, "xd")?;
+                let acc = a.num(1, "a", None)?;
+                let t = a.num(2, "t", Some(0.0))?;
+                let _ = a.opt(3, "aRot");
+                a.finish(4)?;
+                let q = self.host.readout().actual_q;
+                let arm = self.host.arm();
+                let h = 0.01;
+                let now = arm.fk(&q);
+                let step = Pose::from_ur([xd[0] * h, xd[1] * h, xd[2] * h, 0.0, 0.0, 0.0]);
+                let turn = Pose::from_ur([0.0, 0.0, 0.0, xd[3] * h, xd[4] * h, xd[5] * h]);
+                let goal = Pose {
+                    rotation: turn.rotation * now.rotation,
+                    translation: now.translation + step.translation,
+                };
+                let q2 = arm.ik_nearest(&goal, &q).ok_or_else(|| {
+                    ScriptError::runtime(
+                        line,
+                        format!("speedl: no inverse kinematics solution along {xd:?} from the current pose"),
+                    )
+                })?;
+                let qd: [f64; 6] = std::array::from_fn(|j| (q2[j] - q[j]) / h);
+                let tool = (xd[0] * xd[0] + xd[1] * xd[1] + xd[2] * xd[2]).sqrt();
+                let qd_max = qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let joint_acc = if tool > 1e-9 {
+                    acc * qd_max / tool
+                } else {
+                    acc
+                };
+                return self.motion(
+                    line,
+                    MotionRequest::SpeedJ {
+                        qd,
+                        a: joint_acc.max(1e-3),
+                        t,
+                    },
+                );
+            }
             "stopj" => {
                 let acc = a.num(0, "a", None)?;
                 a.finish(1)?;
@@ -1490,6 +1533,27 @@ impl<'h, H: Host> Interpreter<'h, H> {
                 let p2 = a.pose(1, "p_from_to")?;
                 a.finish(2)?;
                 Value::Pose((Pose::from_ur(p1) * Pose::from_ur(p2)).to_ur())
+            }
+            "pose_add" | "pose_sub" => {
+                let p1 = Pose::from_ur(a.pose(0, "p_1")?);
+                let p2 = Pose::from_ur(a.pose(1, "p_2")?);
+                a.finish(2)?;
+                let out = if name == "pose_add" {
+                    Pose {
+                        rotation: p2.rotation * p1.rotation,
+                        translation: p1.translation + p2.translation,
+                    }
+                } else {
+                    Pose {
+                        rotation: p1.rotation * p2.rotation.transpose(),
+                        translation: p1.translation - p2.translation,
+                    }
+                };
+                Value::Pose(out.to_ur())
+            }
+            "get_tcp_offset" => {
+                a.finish(0)?;
+                Value::Pose(self.host.arm().flange_from_tcp().to_ur())
             }
             "pose_inv" => {
                 let p = a.pose(0, "p_from")?;

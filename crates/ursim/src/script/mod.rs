@@ -1,7 +1,31 @@
 //! URScript: tokenizer → parser → syntax tree → tree-walking interpreter.
 //!
-//! The subset is what evade generates and what the seed's follower program uses; anything else
-//! is a compile or run-time error naming the line and the construct, never silently ignored.
+//! The subset is what evade generates, what the seed's follower program uses and what
+//! ur_rtde's control script (`rtde_control.script`, as RTDEControlInterface 1.6 uploads it)
+//! needs; anything else is a compile or run-time error naming the line and the construct,
+//! never silently ignored.
+//!
+//! Supported: `def`/`sec`/`thread`, `global`/`local`, `if`/`elif`/`else`, `while`,
+//! `break`/`continue`/`return`/`halt`, `run`/`kill`/`join`, `enter_critical`/`exit_critical`;
+//! motion `movej`, `movel`, `servoj`, `speedj`, `speedl`, `stopj`, `stopl`; state
+//! `get_actual_joint_positions`, `get_target_joint_positions`, `get_actual_joint_speeds`,
+//! `get_actual_tcp_pose`, `get_target_tcp_pose`, `get_forward_kin`, `get_inverse_kin`,
+//! `get_inverse_kin_has_solution`, `is_within_safety_limits`, `is_steady`, `get_steptime`,
+//! `get_tcp_offset`, `set_tcp`, payload setters (accepted, no dynamics); registers
+//! `read_*_register`/`write_output_*_register`, `rtde_set_watchdog`; digital outputs
+//! `set_/get_standard_digital_out`, `…configurable…`, `…tool…`; `textmsg`, `popup`, sockets,
+//! math, poses (`pose_trans`, `pose_inv`, `pose_add`, `pose_sub`, `pose_dist`, `point_dist`),
+//! strings; `force_mode_set_damping`/`force_mode_set_gain_scaling` (range-checked; force mode
+//! itself is not simulated). Not supported (a runtime error): force mode, freedrive, teach
+//! mode, `tool_contact`, `servoc`, `protective_stop()`, joint-position history, torques, FT
+//! sensor functions, analog I/O.
+//!
+//! Threads: each `run t()` starts an OS thread with its own interpreter and host (same program,
+//! shared globals behind a mutex); a thread's blocking calls (motions, `sleep`, `sync`) wait on
+//! the controller clock like the main program's. `enter_critical` is a re-entrant program-wide
+//! lock; `kill h` stops the thread within a controller tick and waits for it; the program's end
+//! kills its threads; a thread's runtime error ends the program with that error. Thread handles
+//! are integers ≥ 1, so `h != 0` and `kill 0` (nothing) behave as ur_rtde's script expects.
 
 pub mod ast;
 mod interp;
