@@ -14,8 +14,12 @@
 //!   along a trapezoid in path length; each tick's pose goes through analytic IK (nearest branch)
 //!   and the joints track that set-point within their limits.
 //! - `servoj`: proportional tracking of the latest target with gain `gain / (300 · lookahead_time)`
-//!   plus feed-forward of the target's velocity (from consecutive targets); a UR controller's
-//!   exact lookahead filter is not public, this reproduces its first-order behaviour.
+//!   (1/s; gain 300 and lookahead 0.1 s: 10/s, a 0.1 s time constant; a longer lookahead or a
+//!   lower gain smooths more) plus feed-forward of the target's velocity (from consecutive
+//!   targets), the pull bounded by the speed from which the joint can still stop on the target;
+//!   a UR controller's exact lookahead filter is not public, this reproduces its first-order
+//!   behaviour (a ramp is followed with a lag of about `v / gain`, a step settles in a few
+//!   time constants).
 //! - `speedj`: the joints accelerate to the requested velocities; `stopj(a)`: every joint
 //!   decelerates at `a` (rad/s², up to [`MAX_STOP_DECELERATION`]) until at rest, so a joint
 //!   at speed `v` stops within `v²/2a` — the stop distance evade's live loop plans with.
@@ -587,7 +591,13 @@ impl Motion {
                 gain,
             } => {
                 for j in 0..6 {
-                    let wish = feedforward[j] + *gain * (target[j] - state.q[j]);
+                    // proportional pull, never faster than the joint can still stop on the
+                    // target (so a large step converges instead of oscillating on the
+                    // acceleration limit), plus the target's own velocity
+                    let e = target[j] - state.q[j];
+                    let a = limits.max_acceleration[j].max(1e-9);
+                    let v_stop = a * (-dt / 2.0 + (dt * dt / 4.0 + 2.0 * e.abs() / a).sqrt());
+                    let wish = feedforward[j] + e.signum() * (*gain * e.abs()).min(v_stop);
                     (state.q[j], state.qd[j]) = step_velocity(
                         state.q[j],
                         state.qd[j],

@@ -498,7 +498,7 @@ fn threads_share_globals_run_on_the_clock_and_are_killed() {
     // thread pattern); the program's end kills the thread
     let start = c.snapshot().joints.q;
     let mut target = start;
-    target[0] += 0.02;
+    target[0] += 0.3;
     let program = format!(
         "def p():\n  global goal = get_actual_joint_positions()\n  thread servo():\n    while True:\n      servoj(goal, t=0.002, lookahead_time=0.1, gain=300)\n    end\n  end\n  \
          s = run servo()\n  goal = {target:?}\n  sleep(2.0)\nend\n"
