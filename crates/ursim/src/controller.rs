@@ -120,6 +120,10 @@ pub struct Snapshot {
     /// Digital outputs: standard 0–7 in bits 0–7, configurable 0–7 in bits 8–15, tool 0–1 in
     /// bits 16–17 (RTDE `actual_digital_output_bits`).
     pub digital_outputs: u64,
+    /// Standard analog outputs 0 and 1, as a ratio 0…1 of their range.
+    pub analog_outputs: [f64; 2],
+    /// Their domains: bit 0 output 0, bit 1 output 1; set: voltage, clear: current.
+    pub analog_output_voltage: u8,
     /// Collisions counted so far.
     pub collisions: u64,
     /// TCP offset (flange → TCP) `[x, y, z, rx, ry, rz]`.
@@ -190,6 +194,8 @@ pub(crate) struct State {
     pub arm: Arm,
     pub speed_fraction: f64,
     pub digital_outputs: u64,
+    pub analog_outputs: [f64; 2],
+    pub analog_output_voltage: u8,
     pub snapshot: Snapshot,
     /// The last [`HISTORY_TICKS`] snapshots, oldest first: an RTDE sender woken late (the
     /// clock caught up several ticks at once) still sends every tick, as a controller does.
@@ -302,6 +308,8 @@ impl Controller {
             registers: Registers::default(),
             speed_fraction: 1.0,
             digital_outputs: 0,
+            analog_outputs: [0.0; 2],
+            analog_output_voltage: 0,
             collisions: 0,
             tcp_offset: config.flange_from_tcp.to_ur(),
         };
@@ -342,6 +350,8 @@ impl Controller {
             arm,
             speed_fraction: 1.0,
             digital_outputs: 0,
+            analog_outputs: [0.0; 2],
+            analog_output_voltage: 0,
             snapshot,
             history: VecDeque::with_capacity(HISTORY_TICKS),
             prev_tcp: tcp,
@@ -618,6 +628,8 @@ impl Controller {
             registers: st.registers.clone(),
             speed_fraction: st.speed_fraction,
             digital_outputs: st.digital_outputs,
+            analog_outputs: st.analog_outputs,
+            analog_output_voltage: st.analog_output_voltage,
             collisions: st.collisions,
             tcp_offset: st.arm.flange_from_tcp().to_ur(),
         };
@@ -1191,7 +1203,15 @@ impl Controller {
         let time = st.time;
         // (mask, value) per output group: standard (bit 0), configurable (8), tool (16)
         let mut groups = [(0u8, 0u8); 3];
+        let (mut analog_mask, mut analog_type, mut analog) = (0u8, 0u8, [None; 2]);
         for (name, v) in values {
+            match (name.as_str(), v) {
+                ("standard_analog_output_mask", W::Uint8(x)) => analog_mask = *x,
+                ("standard_analog_output_type", W::Uint8(x)) => analog_type = *x,
+                ("standard_analog_output_0", W::Double(x)) => analog[0] = Some(*x),
+                ("standard_analog_output_1", W::Double(x)) => analog[1] = Some(*x),
+                _ => {}
+            }
             if let W::Uint8(x) = v {
                 let slot = match name.as_str() {
                     "standard_digital_output_mask" => Some((0, true)),
@@ -1209,6 +1229,15 @@ impl Controller {
                         groups[g].1 = *x;
                     }
                 }
+            }
+        }
+        for (k, value) in analog.into_iter().enumerate() {
+            if analog_mask >> k & 1 == 1 {
+                if let Some(x) = value {
+                    st.analog_outputs[k] = x.clamp(0.0, 1.0);
+                }
+                let bit = 1u8 << k;
+                st.analog_output_voltage = (st.analog_output_voltage & !bit) | (analog_type & bit);
             }
         }
         for (g, (mask, value)) in groups.into_iter().enumerate() {

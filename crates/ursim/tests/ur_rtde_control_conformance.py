@@ -10,7 +10,7 @@ confirming where the arm went (1e-3 rad / 1 mm):
   connect, isProgramRunning, moveJ, moveL, getInverseKinematics, servoJ (2 s at 500 Hz),
   speedJ and speedL + speedStop, an asynchronous moveJ stopped by stopJ(a) (the stop distance matches a
   deceleration at a), reuploadScript, disconnect; RTDEIOInterface's speed slider, standard
-  digital outputs and input registers; and, with --collide, a moveL into the loaded cell's
+  digital and analog outputs and input registers; and, with --collide, a moveL into the loaded cell's
   table that ends in a protective stop that ur_rtde reports as such.
 
 Needs a simulator on the default ports (ur_rtde's interfaces always use 29999/30003/30004):
@@ -195,6 +195,10 @@ def main():
     check(wait_for(lambda: receive.getDigitalOutState(2)), "receive sees digital out 2 high")
     check(io.setStandardDigitalOut(2, False), "setStandardDigitalOut(2, False)")
     check(wait_for(lambda: not receive.getDigitalOutState(2)), "receive sees digital out 2 low")
+    check(io.setAnalogOutputVoltage(0, 0.25), "setAnalogOutputVoltage(0, 0.25)")
+    check(wait_for(lambda: receive.getStandardAnalogOutput0() == 0.25), f"receive sees analog out 0 at {receive.getStandardAnalogOutput0()}")
+    check(io.setAnalogOutputCurrent(1, 0.5), "setAnalogOutputCurrent(1, 0.5)")
+    check(wait_for(lambda: receive.getStandardAnalogOutput1() == 0.5), f"receive sees analog out 1 at {receive.getStandardAnalogOutput1()}")
     check(control.moveJ(q1, 1.0, 1.4), "moveJ back")
     check(io.setSpeedSlider(0.5), "setSpeedSlider(0.5)")
     check(wait_for(lambda: abs(receive.getSpeedScaling() - 0.5) < 1e-9), f"speed scaling {receive.getSpeedScaling()}")
