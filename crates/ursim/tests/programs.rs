@@ -552,3 +552,49 @@ fn digital_outputs_and_the_speed_slider() {
     );
     sim.stop();
 }
+
+#[test]
+fn pose_arithmetic_safety_limits_and_speedl() {
+    use evade_ursim::registers::{RegisterId, RegisterValue};
+    let sim = start_default();
+    let c = sim.controller().clone();
+    let program = "def p():\n  a = pose_add(p[0.1, 0, 0, 0, 0, 0], p[0, 0.2, 0, 0, 0, 0])\n  \
+                   b = pose_sub(p[0.3, 0, 0, 0, 0, 0], p[0.1, 0, 0, 0, 0, 0])\n  \
+                   write_output_float_register(0, a[1])\n  write_output_float_register(1, b[0])\n  \
+                   if not is_within_safety_limits([0, 0, 0, 0, 0, 9]) and is_within_safety_limits([0, -1.57, 0, -1.57, 0, 0]):\n    \
+                   write_output_integer_register(0, 1)\n  end\n  \
+                   if not get_inverse_kin_has_solution(p[5, 0, 0, 0, 0, 0]):\n    write_output_integer_register(1, 1)\n  end\n  \
+                   force_mode_set_damping(0.5)\n  force_mode_set_gain_scaling(1.0)\nend\n";
+    assert_eq!(run_to_end(&sim, program), None);
+    let float = |i| match c.register(RegisterId::OutputDouble(i)) {
+        Some(RegisterValue::Double(v)) => v,
+        other => panic!("register {i}: {other:?}"),
+    };
+    assert!((float(0) - 0.2).abs() < 1e-12 && (float(1) - 0.2).abs() < 1e-12);
+    assert_eq!(
+        c.register(RegisterId::OutputInt(0)),
+        Some(RegisterValue::Int(1))
+    );
+    assert_eq!(
+        c.register(RegisterId::OutputInt(1)),
+        Some(RegisterValue::Int(1))
+    );
+    let err = run_to_end(
+        &sim,
+        "def p():\n  x = 1\n  force_mode_set_damping(2)\nend\n",
+    )
+    .unwrap();
+    assert_eq!(err.line, 3);
+    assert!(err.to_string().contains("force_mode_set_damping"), "{err}");
+    // speedl: the tool rises at the commanded speed, x and y stay
+    let program = "def p():\n  movej([-0.778, -1.484, 1.995, -2.082, -1.371, 0.592], a=1.4, v=1.05)\n  \
+                   p0 = get_actual_tcp_pose()\n  speedl([0, 0, 0.05, 0, 0, 0], 0.5, 1.0)\n  stopl(2)\n  \
+                   p1 = get_actual_tcp_pose()\n  write_output_float_register(2, p1[2] - p0[2])\n  \
+                   write_output_float_register(3, point_dist(p[p0[0], p0[1], 0, 0, 0, 0], p[p1[0], p1[1], 0, 0, 0, 0]))\nend\n";
+    assert_eq!(run_to_end(&sim, program), None);
+    let (rise, drift) = (float(2), float(3));
+    // 1 s at 0.05 m/s after a 0.1 s ramp, then the stop: about 5 cm
+    assert!((0.04..0.06).contains(&rise), "rise {rise} m");
+    assert!(drift < 2e-3, "drift {drift} m");
+    sim.stop();
+}

@@ -84,9 +84,11 @@ def main():
 
     dash = dashboard_client.DashboardClient(args.host)
     dash.connect()
-    check(dash.getSerialNumber().isdigit(), f"dashboard serial number {dash.getSerialNumber()!r}")
-    check(dash.getRobotModel().startswith("UR"), f"dashboard robot model {dash.getRobotModel()!r}")
-    check(dash.isInRemoteControl(), "dashboard: in remote control")
+    e_series = dash.polyscopeVersion().startswith("URSoftware 5.")
+    if e_series:  # ur_rtde refuses these on a CB3 (PolyScope < 5.6) without asking
+        check(dash.getSerialNumber().isdigit(), f"dashboard serial number {dash.getSerialNumber()!r}")
+        check(dash.getRobotModel().startswith("UR"), f"dashboard robot model {dash.getRobotModel()!r}")
+        check(dash.isInRemoteControl(), "dashboard: in remote control")
 
     t0 = time.time()
     control = rtde_control.RTDEControlInterface(args.host)

@@ -919,46 +919,27 @@ impl<'h, H: Host> Interpreter<'h, H> {
             }
             "speedl" => {
                 // tool speed [vx, vy, vz, wx, wy, wz] in the base frame, re-resolved into joint
-                // speeds at every call (ur_rtde's speed thread calls it every tick): the joint
-                // speeds that move the TCP by `xd·h` in `h` = 10 ms, from the IK near the
-                // current joints; the tool acceleration `a` scales like the speeds
+                // speeds every controller tick (see `speedl_joint_speeds`); `t` = 0: one tick
+                // (ur_rtde's speed thread calls it in a loop), else `t` seconds of ticks
                 let xd = a.vec6(0, "xd")?;
                 let acc = a.num(1, "a", None)?;
                 let t = a.num(2, "t", Some(0.0))?;
                 let _ = a.opt(3, "aRot");
                 a.finish(4)?;
-                let q = self.host.readout().actual_q;
-                let arm = self.host.arm();
-                let h = 0.01;
-                let now = arm.fk(&q);
-                let step = Pose::from_ur([xd[0] * h, xd[1] * h, xd[2] * h, 0.0, 0.0, 0.0]);
-                let turn = Pose::from_ur([0.0, 0.0, 0.0, xd[3] * h, xd[4] * h, xd[5] * h]);
-                let goal = Pose {
-                    rotation: turn.rotation * now.rotation,
-                    translation: now.translation + step.translation,
-                };
-                let q2 = arm.ik_nearest(&goal, &q).ok_or_else(|| {
-                    ScriptError::runtime(
+                let dt = self.host.step_time();
+                let ticks = ((t / dt).round() as u64).max(1);
+                for _ in 0..ticks {
+                    let (qd, joint_acc) = self.speedl_joint_speeds(xd, acc, line)?;
+                    self.motion(
                         line,
-                        format!("speedl: no inverse kinematics solution along {xd:?} from the current pose"),
-                    )
-                })?;
-                let qd: [f64; 6] = std::array::from_fn(|j| (q2[j] - q[j]) / h);
-                let tool = (xd[0] * xd[0] + xd[1] * xd[1] + xd[2] * xd[2]).sqrt();
-                let qd_max = qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                let joint_acc = if tool > 1e-9 {
-                    acc * qd_max / tool
-                } else {
-                    acc
-                };
-                return self.motion(
-                    line,
-                    MotionRequest::SpeedJ {
-                        qd,
-                        a: joint_acc.max(1e-3),
-                        t,
-                    },
-                );
+                        MotionRequest::SpeedJ {
+                            qd,
+                            a: joint_acc,
+                            t: dt,
+                        },
+                    )?;
+                }
+                return Ok(Value::None);
             }
             "stopj" => {
                 let acc = a.num(0, "a", None)?;
@@ -1588,6 +1569,35 @@ impl<'h, H: Host> Interpreter<'h, H> {
             }
         };
         Ok(v)
+    }
+
+    /// The joint speeds that move the TCP by `xd·h` in `h` = 10 ms from the current joints
+    /// (nearest IK branch), and the joint acceleration that matches the tool acceleration `a`
+    /// (scaled like the speeds).
+    fn speedl_joint_speeds(&self, xd: [f64; 6], a: f64, line: usize) -> R<([f64; 6], f64)> {
+        let q = self.host.readout().actual_q;
+        let arm = self.host.arm();
+        let h = 0.01;
+        let now = arm.fk(&q);
+        let step = Pose::from_ur([xd[0] * h, xd[1] * h, xd[2] * h, 0.0, 0.0, 0.0]);
+        let turn = Pose::from_ur([0.0, 0.0, 0.0, xd[3] * h, xd[4] * h, xd[5] * h]);
+        let goal = Pose {
+            rotation: turn.rotation * now.rotation,
+            translation: now.translation + step.translation,
+        };
+        let q2 = arm.ik_nearest(&goal, &q).ok_or_else(|| {
+            ScriptError::runtime(
+                line,
+                format!(
+                    "speedl: no inverse kinematics solution along {xd:?} from the current pose"
+                ),
+            )
+        })?;
+        let qd: [f64; 6] = std::array::from_fn(|j| (q2[j] - q[j]) / h);
+        let tool = (xd[0] * xd[0] + xd[1] * xd[1] + xd[2] * xd[2]).sqrt();
+        let qd_max = qd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let joint_acc = if tool > 1e-9 { a * qd_max / tool } else { a };
+        Ok((qd, joint_acc.max(1e-3)))
     }
 
     fn read_reg(&mut self, a: &mut Args<'_>, kind: fn(usize) -> RegisterId) -> R<Value> {
