@@ -23,6 +23,7 @@ Exit status 0 when every check passes; one line per check on stdout, failures on
 
 import argparse
 import math
+import re
 import socket
 import sys
 import threading
@@ -84,7 +85,8 @@ def main():
 
     dash = dashboard_client.DashboardClient(args.host)
     dash.connect()
-    e_series = dash.polyscopeVersion().startswith("URSoftware 5.")
+    version = dash.polyscopeVersion()  # "5.11.1.108318"
+    e_series = int(re.search(r"(\d+)\.\d+", version).group(1)) >= 5
     if e_series:  # ur_rtde refuses these on a CB3 (PolyScope < 5.6) without asking
         check(dash.getSerialNumber().isdigit(), f"dashboard serial number {dash.getSerialNumber()!r}")
         check(dash.getRobotModel().startswith("UR"), f"dashboard robot model {dash.getRobotModel()!r}")
