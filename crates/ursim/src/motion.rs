@@ -14,14 +14,26 @@
 //!   along a trapezoid in path length; each tick's pose goes through analytic IK (nearest branch)
 //!   and the joints track that set-point within their limits.
 //! - `servoj`: proportional tracking of the latest target with gain `gain / (300 · lookahead_time)`
-//!   plus feed-forward of the target's velocity (from consecutive targets); a UR controller's
-//!   exact lookahead filter is not public, this reproduces its first-order behaviour.
-//! - `speedj`: the joints accelerate to the requested velocities; `stopj`: they decelerate.
+//!   (1/s; gain 300 and lookahead 0.1 s: 10/s, a 0.1 s time constant; a longer lookahead or a
+//!   lower gain smooths more) plus feed-forward of the target's velocity (from consecutive
+//!   targets), the pull bounded by the speed from which the joint can still stop on the target;
+//!   a UR controller's exact lookahead filter is not public, this reproduces its first-order
+//!   behaviour (a ramp is followed with a lag of about `v / gain`, a step settles in a few
+//!   time constants).
+//! - `speedj`: the joints accelerate to the requested velocities; `stopj(a)`: every joint
+//!   decelerates at `a` (rad/s², up to [`MAX_STOP_DECELERATION`]) until at rest, so a joint
+//!   at speed `v` stops within `v²/2a` — the stop distance evade's live loop plans with.
+//! - Speed slider (RTDE `speed_slider_fraction` `s`): the trajectory clock runs at `s` × real
+//!   time for every motion (velocities scale by `s`, accelerations by `s²`), as the
+//!   controller's speed scaling does; `s = 0` holds the arm where it is.
 
 // per-joint loops index several arrays at once
 #![allow(clippy::needless_range_loop)]
 
 use evade_kinematics::{Arm, Joints, Pose, rotation_from_rotvec, rotvec_from_rotation};
+
+/// The highest deceleration `stopj(a)` applies, rad/s² (a larger `a` is clamped to it).
+pub const MAX_STOP_DECELERATION: f64 = 20.0;
 
 /// A motion command as a URScript program (or an in-process caller) issues it.
 #[derive(Clone, Debug, PartialEq)]
@@ -451,7 +463,14 @@ impl Motion {
             }
             Motion::Stop { acceleration } => {
                 for j in 0..6 {
-                    let a = acceleration.min(limits.max_acceleration[j]).max(1e-6);
+                    // `stopj(a)` decelerates at `a` (up to what a joint can brake); a stop
+                    // without a deceleration (program end) at the joint's limit
+                    let a = if acceleration.is_finite() {
+                        acceleration.min(MAX_STOP_DECELERATION)
+                    } else {
+                        limits.max_acceleration[j]
+                    }
+                    .max(1e-6);
                     (state.q[j], state.qd[j]) =
                         step_velocity(state.q[j], state.qd[j], 0.0, limits.max_speed[j], a, dt);
                 }
@@ -572,7 +591,13 @@ impl Motion {
                 gain,
             } => {
                 for j in 0..6 {
-                    let wish = feedforward[j] + *gain * (target[j] - state.q[j]);
+                    // proportional pull, never faster than the joint can still stop on the
+                    // target (so a large step converges instead of oscillating on the
+                    // acceleration limit), plus the target's own velocity
+                    let e = target[j] - state.q[j];
+                    let a = limits.max_acceleration[j].max(1e-9);
+                    let v_stop = a * (-dt / 2.0 + (dt * dt / 4.0 + 2.0 * e.abs() / a).sqrt());
+                    let wish = feedforward[j] + e.signum() * (*gain * e.abs()).min(v_stop);
                     (state.q[j], state.qd[j]) = step_velocity(
                         state.q[j],
                         state.qd[j],
@@ -728,6 +753,36 @@ mod tests {
         let mut m = Motion::Stop { acceleration: 1.0 };
         run(&mut m, &mut state, &lim.max_speed, &[1.0; 6], 50_000);
         assert!(state.is_still(0.0));
+    }
+
+    #[test]
+    fn stopj_decelerates_at_the_requested_rate() {
+        let arm = Arm::without_tool(RobotModel::ur3());
+        let lim = limits();
+        let dt = 0.002;
+        for a in [0.5, 2.0, 8.0] {
+            let v0 = 1.0;
+            let mut state = JointState {
+                q: [0.0; 6],
+                qd: [v0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                qdd: [0.0; 6],
+            };
+            let mut m = Motion::Stop { acceleration: a };
+            let mut ticks = 0;
+            while !state.is_still(0.0) {
+                m.step(&mut state, &lim, dt, &arm);
+                ticks += 1;
+                assert!(ticks < 100_000);
+            }
+            let t = ticks as f64 * dt;
+            assert!((t - v0 / a).abs() <= dt, "a = {a}: stopped after {t} s");
+            let d = v0 * v0 / (2.0 * a);
+            assert!(
+                (state.q[0] - d).abs() < v0 * dt,
+                "a = {a}: {} vs {d}",
+                state.q[0]
+            );
+        }
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Recursive-descent URScript parser: tokens → [`Stmt`]s. Nesting is bounded so hostile input
 //! cannot overflow the stack.
 
-use std::rc::Rc;
+use std::sync::Arc;
 
 use super::ScriptError;
 use super::ast::{BinOp, Expr, ExprKind, FuncDef, Stmt, StmtKind, Target, UnOp};
@@ -135,6 +135,9 @@ impl Parser {
     fn end_of_statement(&mut self) -> Result<(), ScriptError> {
         match self.peek() {
             None => Ok(()),
+            // a declaration may follow a statement on the same line, as the controller's
+            // compiler allows (ur_rtde's header: `global a = # comment` / `0    global b = …`)
+            Some(Tok::Ident(w)) if w == "global" || w == "local" => Ok(()),
             Some(Tok::Newline) => {
                 self.pos += 1;
                 Ok(())
@@ -206,7 +209,7 @@ impl Parser {
                 self.expect_punct(":", &format!("after `{word} {name}(…)`"))?;
                 let body = self.block(&word, line, &["end"])?;
                 self.eat_word("end");
-                let def = Rc::new(FuncDef {
+                let def = Arc::new(FuncDef {
                     name,
                     params,
                     body,
@@ -294,14 +297,24 @@ impl Parser {
                     "=",
                     &format!("after `{} {name}`", if global { "global" } else { "local" }),
                 )?;
-                if self.peek_word() == Some("run") {
-                    return Err(self.error("`run` cannot be combined with `global`/`local`"));
-                }
-                let value = self.expr()?;
-                StmtKind::Assign {
-                    target: Target::Name(name),
-                    value,
-                    scope: Some(global),
+                // the value may start on the next line (ur_rtde's script header relies on it)
+                self.skip_newlines();
+                if self.eat_word("run") {
+                    let thread = self.name("a thread name")?;
+                    self.expect_punct("(", "after the thread name")?;
+                    self.expect_punct(")", "(threads take no arguments)")?;
+                    StmtKind::Run {
+                        handle: name,
+                        thread,
+                        scope: Some(global),
+                    }
+                } else {
+                    let value = self.expr()?;
+                    StmtKind::Assign {
+                        target: Target::Name(name),
+                        value,
+                        scope: Some(global),
+                    }
                 }
             }
             Some("end") | Some("elif") | Some("else") => {
@@ -318,6 +331,21 @@ impl Parser {
 
     fn simple_statement(&mut self) -> Result<StmtKind, ScriptError> {
         // `x = …`, `x[i] = …`, `h = run t()`, or an expression
+        if matches!(self.peek(), Some(Tok::PoseOpen)) {
+            // `p[i] = v`: an element of a variable named `p` (the tokenizer saw a pose opener)
+            let save = self.pos;
+            self.pos += 1;
+            let index = self.expr()?;
+            if self.eat_punct("]") && self.eat_punct("=") {
+                let value = self.expr()?;
+                return Ok(StmtKind::Assign {
+                    target: Target::Index("p".into(), index),
+                    value,
+                    scope: None,
+                });
+            }
+            self.pos = save;
+        }
         if let Some(Tok::Ident(name)) = self.peek()
             && !KEYWORDS.contains(&name.as_str())
         {
@@ -331,6 +359,7 @@ impl Parser {
                     return Ok(StmtKind::Run {
                         handle: name,
                         thread,
+                        scope: None,
                     });
                 }
                 let value = self.expr()?;
@@ -562,7 +591,21 @@ impl Parser {
             }
             Tok::PoseOpen => {
                 self.pos += 1;
-                let items = self.list_items("]")?;
+                let mut items = self.list_items("]")?;
+                if items.len() == 1 {
+                    // `p[i]`: an index into a variable named `p` (ur_rtde's `scale_pose(p, …)`)
+                    let index = items.remove(0);
+                    return Ok(Expr {
+                        kind: ExprKind::Index {
+                            base: Box::new(Expr {
+                                kind: ExprKind::Name("p".into()),
+                                line,
+                            }),
+                            index: Box::new(index),
+                        },
+                        line,
+                    });
+                }
                 if items.len() != 6 {
                     return Err(ScriptError::compile(
                         line,
@@ -667,6 +710,54 @@ mod tests {
             panic!("not +")
         };
         assert!(matches!(r.kind, ExprKind::Binary(BinOp::Mul, _, _)));
+    }
+
+    #[test]
+    fn parses_the_constructs_of_ur_rtde_s_control_script() {
+        // a declaration's value on the next line after a comment, a declaration after a
+        // statement on one line, `global h = run t()`, a parameter named `p` indexed, an
+        // empty `elif` body
+        let prog = parse_program(
+            "def c():\n    global a = # float offset\n0    global b = # int offset\n0    global x = 2\n  \
+             thread t():\n    sync()\n  end\n  def s(p, f):\n    p[0] = p[0] * f\n    return p\n  end\n  \
+             global h = run t()\n  if a == 1:\n    kill h\n  elif a == 255:\n  end\nend\n",
+        )
+        .unwrap();
+        let StmtKind::Def(def) = &prog[0].kind else {
+            panic!("not a def")
+        };
+        let decls: Vec<_> = def.body[..3]
+            .iter()
+            .map(|s| match &s.kind {
+                StmtKind::Assign {
+                    target: Target::Name(n),
+                    value,
+                    scope: Some(true),
+                } => (n.clone(), value.kind.clone(), s.line),
+                other => panic!("not a global declaration: {other:?}"),
+            })
+            .collect();
+        assert_eq!(
+            decls,
+            vec![
+                ("a".into(), ExprKind::Int(0), 2),
+                ("b".into(), ExprKind::Int(0), 3),
+                ("x".into(), ExprKind::Int(2), 4),
+            ]
+        );
+        assert!(matches!(
+            &def.body[5].kind,
+            StmtKind::Run { handle, thread, scope: Some(true) } if handle == "h" && thread == "t"
+        ));
+        let StmtKind::Def(s) = &def.body[4].kind else {
+            panic!("not the def of s")
+        };
+        assert!(matches!(
+            &s.body[0].kind,
+            StmtKind::Assign { target: Target::Index(n, _), .. } if n == "p"
+        ));
+        // a pose literal still needs 6 values
+        assert!(parse_program("x = p[1, 2]\n").is_err());
     }
 
     #[test]
