@@ -1,0 +1,95 @@
+//! evade's own topics in a recorded bag: JSON messages (MCAP message encoding `json`) whose
+//! schemas (encoding `jsonschema`) are written into the file, so Foxglove shows their fields
+//! and any MCAP reader can check them.
+//!
+//! | topic | schema name | message |
+//! | --- | --- | --- |
+//! | `/evade/obstacles` | `evade/Obstacles` | evade-vision's `obstacles.json` object: `{"obstacles": [...]}` in the robot base frame |
+//! | `/evade/trajectory` | `evade/Trajectory` | evade-planner's `Trajectory`: `{"t": [s], "q": [[rad; 6]], "qd": [[rad/s; 6]]}`, `t` from the start of the motion |
+//! | `/evade/events` | `evade/RunEvent` | [`RunEvent`](crate::RunEvent): `{"kind": "stop"\|"replan"\|"resume"\|"goal_reached"\|"failed", "reason": "…", "joints": [rad; 6]?}` |
+//!
+//! Each message is logged at the time it refers to (the frame's stamp for obstacles, the time
+//! the plan was made for trajectories, the time of the event).
+
+/// Topic of the obstacles.
+pub const OBSTACLES_TOPIC: &str = "/evade/obstacles";
+/// Schema name of the obstacles.
+pub const OBSTACLES_NAME: &str = "evade/Obstacles";
+/// Topic of the planned trajectories.
+pub const TRAJECTORY_TOPIC: &str = "/evade/trajectory";
+/// Schema name of the trajectories.
+pub const TRAJECTORY_NAME: &str = "evade/Trajectory";
+/// Topic of the run events.
+pub const EVENTS_TOPIC: &str = "/evade/events";
+/// Schema name of the run events.
+pub const EVENT_NAME: &str = "evade/RunEvent";
+
+/// JSON Schema of `/evade/obstacles`.
+pub const OBSTACLES: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "evade/Obstacles",
+  "description": "Obstacles perceived in one frame, robot base frame, metres and radians",
+  "type": "object",
+  "required": ["obstacles"],
+  "properties": {
+    "obstacles": {
+      "type": "array",
+      "items": {
+        "type": "object",
+        "required": ["label", "shape", "center", "rpy", "points", "confidence"],
+        "properties": {
+          "label": {"type": "string", "enum": ["obj1", "obj2", "unknown"]},
+          "shape": {"type": "string", "enum": ["cylinder", "box", "sphere", "voxels"]},
+          "center": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+          "rpy": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+          "radius": {"type": "number"},
+          "height": {"type": "number"},
+          "size": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+          "voxel_size": {"type": "number"},
+          "centers": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
+          "points": {"type": "integer", "minimum": 0},
+          "confidence": {"type": "number", "minimum": 0, "maximum": 1}
+        }
+      }
+    }
+  }
+}"#;
+
+/// JSON Schema of `/evade/trajectory`.
+pub const TRAJECTORY: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "evade/Trajectory",
+  "description": "A validated joint trajectory sampled at a fixed rate: t seconds from its start, q radians, qd rad/s, joints base first",
+  "type": "object",
+  "required": ["t", "q", "qd"],
+  "properties": {
+    "t": {"type": "array", "items": {"type": "number"}},
+    "q": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6}},
+    "qd": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6}}
+  }
+}"#;
+
+/// JSON Schema of `/evade/events`.
+pub const EVENT: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "evade/RunEvent",
+  "description": "Something the live loop decided: a stop, a replan, a resume, the goal reached, a failure",
+  "type": "object",
+  "required": ["kind", "reason"],
+  "properties": {
+    "kind": {"type": "string", "enum": ["stop", "replan", "resume", "goal_reached", "failed"]},
+    "reason": {"type": "string"},
+    "joints": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6}
+  }
+}"#;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn schemas_are_json() {
+        for s in [super::OBSTACLES, super::TRAJECTORY, super::EVENT] {
+            let v: serde_json::Value = serde_json::from_str(s).unwrap();
+            assert_eq!(v["type"], "object");
+        }
+    }
+}
