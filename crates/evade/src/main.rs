@@ -59,6 +59,9 @@ enum Command {
     Run(cmd::run::RunArgs),
     /// Print or check the configuration of `evade run`.
     Config(cmd::run::ConfigArgs),
+    /// ROS 2 bags (MCAP): `info` lists topics, types, counts and rates.
+    #[command(subcommand)]
+    Bag(cmd::bag::BagCommand),
     // Further subcommands are added below, one variant each (keep this comment last).
 }
 
@@ -86,6 +89,7 @@ fn main() -> ExitCode {
         Command::Perceive(a) => cmd::perceive::perceive_cmd(a),
         Command::Calibrate(a) => cmd::perceive::calibrate_cmd(a),
         Command::PerceiveEval(a) => cmd::perceive::perceive_eval_cmd(a),
+        Command::Bag(c) => cmd::bag::bag(c),
     };
     match result {
         Ok(code) => code,

@@ -1,6 +1,7 @@
 //! One module per subcommand (or subcommand group). Each exposes `#[derive(clap::Args)]`
 //! structs and functions `fn(&Args) -> anyhow::Result<std::process::ExitCode>`.
 
+pub mod bag;
 pub mod bench;
 pub mod demo;
 pub mod kin;

@@ -20,8 +20,19 @@ use serde_json::json;
 /// Flags shared by the perception commands.
 #[derive(Args, Debug, Clone)]
 pub struct FrameArgs {
-    /// Frame directory (`color.png`, `depth.png`, `camera.json`, optional `labels.png`).
+    /// Frame directory (`color.png`, `depth.png`, `camera.json`, optional `labels.png`), or
+    /// a ROS 2 bag (`.mcap`: colour, registered depth, camera info, tf, joint states).
     pub frame_dir: PathBuf,
+    /// Of a bag: the frame nearest this many seconds after its first frame (default: the
+    /// first frame).
+    #[arg(long, value_name = "S", conflicts_with = "index")]
+    pub at: Option<f64>,
+    /// Of a bag: the frame of this colour message index.
+    #[arg(long, value_name = "N")]
+    pub index: Option<u64>,
+    /// How a bag is read.
+    #[command(flatten)]
+    pub bag: crate::cmd::bag::BagReadArgs,
     /// Robot joints at capture time, radians: `q1,q2,q3,q4,q5,q6` (for the self-filter).
     /// Default: the joints of the frame's `truth.json` if it has one.
     #[arg(long, value_name = "Q1,..,Q6", allow_hyphen_values = true)]
@@ -102,9 +113,33 @@ struct Loaded {
     config: PerceptionConfig,
 }
 
+/// The frame of `--frame-dir`: a frame directory, or the frame of a bag chosen by `--at` /
+/// `--index`, with the joints the bag gives at its stamp.
+fn read_input(a: &FrameArgs) -> Result<(Frame, Option<Joints>)> {
+    if !crate::cmd::bag::is_bag(&a.frame_dir) {
+        if a.at.is_some() || a.index.is_some() {
+            bail!(
+                "--at and --index choose a frame of a bag (.mcap); {} is a frame directory",
+                a.frame_dir.display()
+            );
+        }
+        let frame = evade_camera::read_frame(&a.frame_dir)
+            .with_context(|| format!("reading frame {}", a.frame_dir.display()))?;
+        return Ok((frame, None));
+    }
+    let bag = evade_bag::Bag::open(&a.frame_dir, &a.bag.options()?)?;
+    let position = match (a.at, a.index) {
+        (Some(t), _) => bag.frame_at(t)?,
+        (None, Some(n)) => bag.frame_with_index(n)?,
+        (None, None) => 0,
+    };
+    let timed = bag.frame(position)?;
+    tracing::info!(index = timed.index, stamp = timed.stamp, "bag frame");
+    Ok((timed.frame, timed.joints))
+}
+
 fn load(a: &FrameArgs) -> Result<Loaded> {
-    let frame = evade_camera::read_frame(&a.frame_dir)
-        .with_context(|| format!("reading frame {}", a.frame_dir.display()))?;
+    let (frame, bag_joints) = read_input(a)?;
     let scene = evade_camera::scenario::load_scene(&a.scene)
         .with_context(|| format!("--scene {}", a.scene))?;
     let labels = match &a.labels {
@@ -133,11 +168,13 @@ fn load(a: &FrameArgs) -> Result<Loaded> {
     }
     let joints = match &a.joints {
         Some(t) => Some(parse_joints(t)?),
+        None if bag_joints.is_some() => bag_joints,
+        None if crate::cmd::bag::is_bag(&a.frame_dir) => None,
         None => truth_joints(&a.frame_dir)?,
     };
     if joints.is_none() {
         tracing::warn!(
-            "no --joints and no truth.json: the self-filter is off, the robot may show up as an obstacle"
+            "no --joints, no truth.json and no joint states in the bag: the self-filter is off, the robot may show up as an obstacle"
         );
     }
     let mut config = read_config(a.config.as_deref())?;
@@ -307,7 +344,7 @@ pub fn bench_perceive(a: &BenchPerceiveArgs) -> Result<ExitCode> {
     let mut obstacles = 0;
     for _ in 0..a.iterations {
         let t = Instant::now();
-        let frame = evade_camera::read_frame(&a.frame.frame_dir)?;
+        let frame = read_input(&a.frame)?;
         std::hint::black_box(&frame);
         decode.push(t.elapsed().as_secs_f64());
         let p = perceive(&l.prepared.view(), &spheres, &l.config)?;

@@ -66,7 +66,7 @@ pub struct DatasetArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Output directory: frame_000000/, frame_000001/, … and dataset.json. Complete frames
-    /// already there are kept.
+    /// already there are kept. With `--format mcap`: the bag file.
     #[arg(long)]
     pub out: PathBuf,
     /// Half resolution, 960 × 540.
@@ -78,6 +78,23 @@ pub struct DatasetArgs {
     /// Most objects per scene.
     #[arg(long, default_value_t = 5)]
     pub max_objects: usize,
+    /// `dirs`: frame directories under --out; `mcap`: one ROS 2 bag at --out with the same
+    /// frames as a sequence at --frame-rate (colour, aligned depth, camera info, the camera
+    /// pose on /tf per frame, /joint_states, and each frame's truth.json on /evade/truth).
+    #[arg(long, value_enum, default_value = "dirs")]
+    pub format: DatasetFormat,
+    /// Frames per second of an `mcap` sequence.
+    #[arg(long, default_value_t = 30.0)]
+    pub frame_rate: f64,
+}
+
+/// What `evade sim dataset` writes.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DatasetFormat {
+    /// Frame directories (`frame_000000/`, …) and `dataset.json`.
+    Dirs,
+    /// One MCAP bag.
+    Mcap,
 }
 
 /// Runs a `sim` subcommand.
@@ -296,6 +313,9 @@ fn dataset_cmd(args: &DatasetArgs) -> Result<ExitCode> {
             ..RandomSceneParams::default()
         },
     };
+    if args.format == DatasetFormat::Mcap {
+        return dataset_mcap(args, &params);
+    }
     let bar = indicatif::ProgressBar::new(args.count as u64);
     if let Ok(style) = indicatif::ProgressStyle::with_template(
         "{elapsed_precise} [{bar:40}] {pos}/{len} frames ({per_sec}, eta {eta})",
@@ -318,6 +338,73 @@ fn dataset_cmd(args: &DatasetArgs) -> Result<ExitCode> {
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(ExitCode::SUCCESS)
 }
+
+/// Stamp of the first frame of a simulated bag (a fixed epoch, so the same seed gives the
+/// same bag).
+const BAG_EPOCH_S: f64 = 1_700_000_000.0;
+
+/// `evade sim dataset --format mcap`: the frames `--format dirs` would write, as one bag.
+fn dataset_mcap(args: &DatasetArgs, params: &DatasetParams) -> Result<ExitCode> {
+    if !(args.frame_rate.is_finite() && args.frame_rate > 0.0) {
+        bail!(
+            "--frame-rate {}: expected frames per second > 0",
+            args.frame_rate
+        );
+    }
+    let started = Instant::now();
+    let mut recorder = evade_bag::BagRecorder::create(
+        &args.out,
+        evade_bag::RecorderOptions {
+            camera_tf: evade_bag::CameraTf::PerFrame,
+            ..evade_bag::RecorderOptions::default()
+        },
+    )?;
+    let bar = indicatif::ProgressBar::new(args.count as u64);
+    for index in 0..args.count {
+        let seed = dataset::frame_seed(params.seed, index);
+        let sampled = scenario::random_scene(seed, &params.scenes);
+        let (frame, truth) = scenario::render_scene(
+            "random",
+            Some(seed),
+            &sampled.scene,
+            &sampled.joints,
+            &sampled.camera,
+            &sampled.options,
+        );
+        let stamp = BAG_EPOCH_S + index as f64 / args.frame_rate;
+        recorder.record_frame(&evade_camera::TimedFrame {
+            index: index as u64,
+            stamp,
+            joints: Some(sampled.joints),
+            frame,
+        })?;
+        recorder
+            .writer()
+            .write_json("/evade/truth", "evade/Truth", TRUTH_SCHEMA, stamp, &truth)?;
+        bar.inc(1);
+    }
+    recorder.finish()?;
+    bar.finish_and_clear();
+    let out = serde_json::json!({
+        "out": args.out,
+        "format": "mcap",
+        "count": args.count,
+        "seed": args.seed,
+        "frame_rate": args.frame_rate,
+        "seconds": started.elapsed().as_secs_f64(),
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// JSON Schema of `/evade/truth` (a simulated frame's `truth.json`).
+const TRUTH_SCHEMA: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "evade/Truth",
+  "description": "Ground truth of a simulated frame (evade-camera's truth.json): scene, seed, robot model, joints (rad), TCP pose, objects with shapes and poses in the base frame, pixels per class",
+  "type": "object",
+  "required": ["scene", "robot_model", "joints", "tcp", "objects", "class_pixels"]
+}"#;
 
 #[cfg(test)]
 mod tests {
