@@ -62,7 +62,9 @@ mod write;
 use std::path::PathBuf;
 
 pub use read::{Bag, BagFrame, BagInfo, BagOptions, BagSource, Playback, TopicInfo, bag_info};
-pub use write::{BagRecorder, BagWriter, CameraTf, RecorderOptions, RunEvent, RunEventKind};
+pub use write::{
+    BagRecorder, BagWriter, CameraTf, EvadeEncoding, RecorderOptions, RunEvent, RunEventKind,
+};
 
 /// The UR joint names, base first (ur_description, ur_robot_driver).
 pub const UR_JOINT_NAMES: [&str; 6] = [

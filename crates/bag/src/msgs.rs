@@ -312,6 +312,20 @@ impl JointStateMsg {
     }
 }
 
+/// `std_msgs/String` encoded (little endian).
+pub fn encode_string(text: &str) -> Vec<u8> {
+    let mut w = CdrWriter::with_capacity(text.len() + 8, true);
+    w.string(text);
+    w.finish()
+}
+
+/// `std_msgs/String` decoded.
+pub fn decode_string(payload: &[u8]) -> Result<String, CdrError> {
+    CdrReader::new(payload)?.string("data")
+}
+
+/// Schema name of `std_msgs/msg/String`.
+pub const STRING_TYPE: &str = "std_msgs/msg/String";
 /// Schema name of `sensor_msgs/msg/Image`.
 pub const IMAGE_TYPE: &str = "sensor_msgs/msg/Image";
 /// Schema name of `sensor_msgs/msg/CameraInfo`.
@@ -385,6 +399,7 @@ pub fn ros2msg_schema(type_name: &str) -> Option<String> {
             "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n",
             &header_deps,
         ),
+        STRING_TYPE => "string data\n".to_string(),
         _ => return None,
     })
 }
@@ -487,6 +502,10 @@ mod tests {
                 .unwrap()
                 .starts_with("std_msgs/Header header\n")
         );
-        assert!(ros2msg_schema("std_msgs/msg/String").is_none());
+        assert!(ros2msg_schema("std_msgs/msg/Bool").is_none());
+        assert_eq!(
+            decode_string(&encode_string("{\"a\":1}")).unwrap(),
+            "{\"a\":1}"
+        );
     }
 }

@@ -1,6 +1,8 @@
 //! evade's own topics in a recorded bag: JSON messages (MCAP message encoding `json`) whose
 //! schemas (encoding `jsonschema`) are written into the file, so Foxglove shows their fields
-//! and any MCAP reader can check them.
+//! and any MCAP reader can check them — or, with
+//! [`EvadeEncoding::RosString`](crate::EvadeEncoding::RosString), the same JSON text in a
+//! `std_msgs/msg/String` for tools that read only CDR (rosbags, `ros2 bag play`).
 //!
 //! | topic | schema name | message |
 //! | --- | --- | --- |

@@ -169,6 +169,19 @@ impl BagWriter {
         self.write_raw(id, stamp, &bytes)
     }
 
+    /// Writes a value as JSON text in a `std_msgs/msg/String` (CDR), which every ROS 2 tool
+    /// reads and `ros2 bag play` publishes, logged at `stamp` seconds.
+    pub fn write_json_string<T: Serialize + ?Sized>(
+        &mut self,
+        topic: &str,
+        stamp: f64,
+        value: &T,
+    ) -> Result<(), BagError> {
+        let text = serde_json::to_string(value)
+            .map_err(|e| BagError::Invalid(format!("{topic}: cannot serialise: {e}")))?;
+        self.write_cdr(topic, msgs::STRING_TYPE, stamp, &msgs::encode_string(&text))
+    }
+
     /// Completes the file (summary, indexes) and moves it to its path.
     pub fn finish(mut self) -> Result<(), BagError> {
         let Some(mut writer) = self.writer.take() else {
@@ -222,6 +235,19 @@ pub struct RecorderOptions {
     pub camera_frame: String,
     /// How the camera pose is written.
     pub camera_tf: CameraTf,
+    /// How evade's own topics are encoded.
+    pub evade_topics: EvadeEncoding,
+}
+
+/// The encoding of evade's own topics (obstacles, trajectories, events).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EvadeEncoding {
+    /// MCAP `json` messages with their JSON Schema (Foxglove shows the fields; rosbags and
+    /// rosbag2 playback do not know the `json` encoding).
+    Json,
+    /// The same JSON text in a `std_msgs/msg/String` (CDR): every ROS 2 tool reads it, and
+    /// `ros2 bag play` publishes it; the schema is the documented one of [`crate::schema`].
+    RosString,
 }
 
 impl Default for RecorderOptions {
@@ -231,6 +257,7 @@ impl Default for RecorderOptions {
             base_frame: crate::DEFAULT_BASE_FRAME.into(),
             camera_frame: crate::DEFAULT_CAMERA_FRAME.into(),
             camera_tf: CameraTf::Static,
+            evade_topics: EvadeEncoding::Json,
         }
     }
 }
@@ -399,6 +426,19 @@ impl BagRecorder {
             .write_cdr(&topic, JOINT_STATE_TYPE, stamp, &msg.encode())
     }
 
+    fn write_evade<T: Serialize + ?Sized>(
+        &mut self,
+        topic: &str,
+        (name, schema): (&str, &str),
+        stamp: f64,
+        value: &T,
+    ) -> Result<(), BagError> {
+        match self.options.evade_topics {
+            EvadeEncoding::Json => self.writer.write_json(topic, name, schema, stamp, value),
+            EvadeEncoding::RosString => self.writer.write_json_string(topic, stamp, value),
+        }
+    }
+
     /// Writes the obstacles perceived at `stamp` (`/evade/obstacles`; the value is evade's
     /// `obstacles.json` object, see [`schema::OBSTACLES`]).
     pub fn record_obstacles<T: Serialize + ?Sized>(
@@ -406,10 +446,9 @@ impl BagRecorder {
         stamp: f64,
         obstacles: &T,
     ) -> Result<(), BagError> {
-        self.writer.write_json(
+        self.write_evade(
             schema::OBSTACLES_TOPIC,
-            schema::OBSTACLES_NAME,
-            schema::OBSTACLES,
+            (schema::OBSTACLES_NAME, schema::OBSTACLES),
             stamp,
             obstacles,
         )
@@ -422,10 +461,9 @@ impl BagRecorder {
         stamp: f64,
         trajectory: &T,
     ) -> Result<(), BagError> {
-        self.writer.write_json(
+        self.write_evade(
             schema::TRAJECTORY_TOPIC,
-            schema::TRAJECTORY_NAME,
-            schema::TRAJECTORY,
+            (schema::TRAJECTORY_NAME, schema::TRAJECTORY),
             stamp,
             trajectory,
         )
@@ -433,10 +471,9 @@ impl BagRecorder {
 
     /// Writes a stop / replan / resume… event (`/evade/events`, see [`schema::EVENT`]).
     pub fn record_event(&mut self, stamp: f64, event: &RunEvent) -> Result<(), BagError> {
-        self.writer.write_json(
+        self.write_evade(
             schema::EVENTS_TOPIC,
-            schema::EVENT_NAME,
-            schema::EVENT,
+            (schema::EVENT_NAME, schema::EVENT),
             stamp,
             event,
         )

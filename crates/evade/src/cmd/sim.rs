@@ -80,7 +80,8 @@ pub struct DatasetArgs {
     pub max_objects: usize,
     /// `dirs`: frame directories under --out; `mcap`: one ROS 2 bag at --out with the same
     /// frames as a sequence at --frame-rate (colour, aligned depth, camera info, the camera
-    /// pose on /tf per frame, /joint_states, and each frame's truth.json on /evade/truth).
+    /// pose on /tf per frame, /joint_states, and each frame's truth.json as JSON text in a std_msgs/String on
+    /// /evade/truth).
     #[arg(long, value_enum, default_value = "dirs")]
     pub format: DatasetFormat,
     /// Frames per second of an `mcap` sequence.
@@ -380,7 +381,7 @@ fn dataset_mcap(args: &DatasetArgs, params: &DatasetParams) -> Result<ExitCode> 
         })?;
         recorder
             .writer()
-            .write_json("/evade/truth", "evade/Truth", TRUTH_SCHEMA, stamp, &truth)?;
+            .write_json_string("/evade/truth", stamp, &truth)?;
         bar.inc(1);
     }
     recorder.finish()?;
@@ -396,15 +397,6 @@ fn dataset_mcap(args: &DatasetArgs, params: &DatasetParams) -> Result<ExitCode> 
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(ExitCode::SUCCESS)
 }
-
-/// JSON Schema of `/evade/truth` (a simulated frame's `truth.json`).
-const TRUTH_SCHEMA: &str = r#"{
-  "$schema": "https://json-schema.org/draft/2020-12/schema",
-  "title": "evade/Truth",
-  "description": "Ground truth of a simulated frame (evade-camera's truth.json): scene, seed, robot model, joints (rad), TCP pose, objects with shapes and poses in the base frame, pixels per class",
-  "type": "object",
-  "required": ["scene", "robot_model", "joints", "tcp", "objects", "class_pixels"]
-}"#;
 
 #[cfg(test)]
 mod tests {
