@@ -110,7 +110,7 @@ pub fn depth_from_msg(img: &Image<'_>) -> Result<DepthImage, String> {
                     f32::from_le_bytes(b)
                 };
                 let mm = f64::from(m) * 1000.0;
-                *o = if mm.is_finite() && mm >= 0.5 && mm < 65_535.5 {
+                *o = if (0.5..65_535.5).contains(&mm) {
                     mm.round() as u16
                 } else {
                     0

@@ -410,7 +410,7 @@ mod tests {
 
     #[test]
     fn stamps_round_trip_to_the_nanosecond() {
-        let (s, ns) = seconds_to_stamp(1_700_000_000.123_456_789);
+        let (s, ns) = seconds_to_stamp(1_700_000_000.123_456_8);
         assert_eq!(s, 1_700_000_000);
         assert!((i64::from(ns) - 123_456_789).abs() <= 256, "{ns}");
         assert_eq!(seconds_to_stamp(-0.5), (-1, 500_000_000));

@@ -247,11 +247,9 @@ impl Bag {
         let mut tf = TfTree::new();
         let mut joints: Vec<(f64, Joints)> = Vec::new();
         let mut joint_messages = 0u64;
-        let mut ordinal = 0u64;
-        for msg in open_reader(path)? {
+        for (ordinal, msg) in open_reader(path)?.enumerate() {
             let msg = msg.map_err(|e| mcap_error(path, e))?;
-            let this = ordinal;
-            ordinal += 1;
+            let this = ordinal as u64;
             let topic = msg.channel.topic.as_str();
             let count = counts.entry(topic.to_string()).or_insert(0);
             let index = *count;

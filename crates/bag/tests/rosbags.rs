@@ -27,8 +27,10 @@ fn obstacles(frame: &Frame, joints: &Joints) -> serde_json::Value {
     let scene = evade_camera::scenario::load_scene("seed-cell").unwrap();
     let mut prepared = PreparedFrame::new(frame, None).unwrap();
     prepared.labels = None;
-    let mut config = PerceptionConfig::default();
-    config.static_boxes = static_boxes(&scene.objects);
+    let config = PerceptionConfig {
+        static_boxes: static_boxes(&scene.objects),
+        ..PerceptionConfig::default()
+    };
     let body = scene.robot.body().unwrap();
     let spheres = robot_spheres(&body, joints);
     let p = perceive(&prepared.view(), &spheres, &config).unwrap();

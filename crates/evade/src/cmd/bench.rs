@@ -17,7 +17,7 @@ pub enum BenchCommand {
     /// Planning benchmark: a generated problem set, one thread.
     Plan(BenchPlanArgs),
     /// Perception pipeline: median time of each stage on one frame directory (all cores).
-    Perceive(crate::cmd::perceive::BenchPerceiveArgs),
+    Perceive(Box<crate::cmd::perceive::BenchPerceiveArgs>),
     /// RTDE client benchmark: streaming with 0 missed packages, register write→read latency.
     Rtde(BenchRtdeArgs),
 }
