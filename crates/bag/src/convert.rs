@@ -21,7 +21,7 @@ fn check_layout(img: &Image<'_>, bytes_per_pixel: usize) -> Result<(usize, usize
             evade_camera::frame::MAX_IMAGE_SIDE
         ));
     }
-    let row = w * bytes_per_pixel;
+    let row = w.saturating_mul(bytes_per_pixel);
     let step = img.step as usize;
     if step < row {
         return Err(format!(
@@ -29,7 +29,7 @@ fn check_layout(img: &Image<'_>, bytes_per_pixel: usize) -> Result<(usize, usize
             img.encoding
         ));
     }
-    let need = step * (h - 1) + row;
+    let need = step.saturating_mul(h - 1).saturating_add(row);
     if img.data.len() < need {
         return Err(format!(
             "data has {} bytes, {w}×{h} `{}` with step {step} needs {need} (payload cut short?)",
@@ -40,9 +40,8 @@ fn check_layout(img: &Image<'_>, bytes_per_pixel: usize) -> Result<(usize, usize
     Ok((w, h, step))
 }
 
-/// A colour image message as 8-bit RGB.
-pub fn color_from_msg(img: &Image<'_>) -> Result<RgbImage, String> {
-    let (bpp, order): (usize, [usize; 3]) = match img.encoding.as_str() {
+fn color_layout(encoding: &str) -> Result<(usize, [usize; 3]), String> {
+    Ok(match encoding {
         "rgb8" => (3, [0, 1, 2]),
         "bgr8" => (3, [2, 1, 0]),
         "rgba8" => (4, [0, 1, 2]),
@@ -52,7 +51,32 @@ pub fn color_from_msg(img: &Image<'_>) -> Result<RgbImage, String> {
                 "colour encoding `{other}` is not supported (rgb8, bgr8, rgba8, bgra8)"
             ));
         }
-    };
+    })
+}
+
+fn depth_bytes_per_pixel(encoding: &str) -> Result<usize, String> {
+    match encoding {
+        "16UC1" | "mono16" => Ok(2),
+        "32FC1" => Ok(4),
+        other => Err(format!(
+            "depth encoding `{other}` is not supported (16UC1 millimetres, 32FC1 metres)"
+        )),
+    }
+}
+
+/// The checks of [`color_from_msg`] (encoding, size, stride, data length) without converting.
+pub fn check_color(img: &Image<'_>) -> Result<(), String> {
+    check_layout(img, color_layout(&img.encoding)?.0).map(|_| ())
+}
+
+/// The checks of [`depth_from_msg`] without converting.
+pub fn check_depth(img: &Image<'_>) -> Result<(), String> {
+    check_layout(img, depth_bytes_per_pixel(&img.encoding)?).map(|_| ())
+}
+
+/// A colour image message as 8-bit RGB.
+pub fn color_from_msg(img: &Image<'_>) -> Result<RgbImage, String> {
+    let (bpp, order) = color_layout(&img.encoding)?;
     let (w, h, step) = check_layout(img, bpp)?;
     let mut data = vec![0u8; 3 * w * h];
     for (y, out_row) in data.chunks_exact_mut(3 * w).enumerate() {
@@ -78,15 +102,7 @@ pub fn color_from_msg(img: &Image<'_>) -> Result<RgbImage, String> {
 /// rounded to the millimetre, and NaN, infinite, non-positive or over 65.535 m values become 0
 /// (no reading).
 pub fn depth_from_msg(img: &Image<'_>) -> Result<DepthImage, String> {
-    let bpp = match img.encoding.as_str() {
-        "16UC1" | "mono16" => 2,
-        "32FC1" => 4,
-        other => {
-            return Err(format!(
-                "depth encoding `{other}` is not supported (16UC1 millimetres, 32FC1 metres)"
-            ));
-        }
-    };
+    let bpp = depth_bytes_per_pixel(&img.encoding)?;
     let (w, h, step) = check_layout(img, bpp)?;
     let mut data = vec![0u16; w * h];
     let big = img.is_bigendian;

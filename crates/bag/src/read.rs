@@ -11,7 +11,7 @@ use evade_camera::{Frame, FrameSource, SourceError, TimedFrame};
 use evade_kinematics::{Joints, Pose};
 use serde::Serialize;
 
-use crate::convert::{camera_from_msg, color_from_msg, depth_from_msg};
+use crate::convert::{camera_from_msg, check_color, check_depth, color_from_msg, depth_from_msg};
 use crate::msgs::{
     CAMERA_INFO_TYPE, CameraInfoMsg, IMAGE_TYPE, Image, JOINT_STATE_TYPE, JointStateMsg, TF_TYPE,
     decode_tf_message,
@@ -267,9 +267,9 @@ impl Bag {
                 let img = Image::decode(&msg.data).map_err(|e| bad(e.to_string()))?;
                 // Check the encoding and the layout now, so that playback cannot fail on them.
                 let checked = if is_color {
-                    color_from_msg_layout(&img)
+                    check_color(&img)
                 } else {
-                    depth_from_msg_layout(&img)
+                    check_depth(&img)
                 };
                 checked.map_err(bad)?;
                 images
@@ -697,64 +697,6 @@ impl Bag {
             failed: false,
         })
     }
-}
-
-/// The layout checks of [`color_from_msg`] without converting the pixels.
-fn color_from_msg_layout(img: &Image<'_>) -> Result<(), String> {
-    let bpp = match img.encoding.as_str() {
-        "rgb8" | "bgr8" => 3,
-        "rgba8" | "bgra8" => 4,
-        other => {
-            return Err(format!(
-                "colour encoding `{other}` is not supported (rgb8, bgr8, rgba8, bgra8)"
-            ));
-        }
-    };
-    layout(img, bpp)
-}
-
-/// The layout checks of [`depth_from_msg`] without converting the pixels.
-fn depth_from_msg_layout(img: &Image<'_>) -> Result<(), String> {
-    let bpp = match img.encoding.as_str() {
-        "16UC1" | "mono16" => 2,
-        "32FC1" => 4,
-        other => {
-            return Err(format!(
-                "depth encoding `{other}` is not supported (16UC1 millimetres, 32FC1 metres)"
-            ));
-        }
-    };
-    layout(img, bpp)
-}
-
-fn layout(img: &Image<'_>, bpp: usize) -> Result<(), String> {
-    // A one-row probe image shares the checks of the converters.
-    let (w, h) = (img.width as usize, img.height as usize);
-    if w == 0 || h == 0 {
-        return Err(format!("image size {w}×{h} is empty"));
-    }
-    let row = w.saturating_mul(bpp);
-    let step = img.step as usize;
-    if step < row {
-        return Err(format!(
-            "step {step} is shorter than a row of {w} `{}` pixels ({row} bytes)",
-            img.encoding
-        ));
-    }
-    let need = step.saturating_mul(h - 1).saturating_add(row);
-    if img.data.len() < need {
-        return Err(format!(
-            "data has {} bytes, {w}×{h} `{}` with step {step} needs {need} (payload cut short?)",
-            img.data.len(),
-            img.encoding
-        ));
-    }
-    if img.width > evade_camera::frame::MAX_IMAGE_SIDE
-        || img.height > evade_camera::frame::MAX_IMAGE_SIDE
-    {
-        return Err(format!("image size {w}×{h} is too large"));
-    }
-    Ok(())
 }
 
 /// How fast a [`BagSource`] hands out frames.
