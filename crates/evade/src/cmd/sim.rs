@@ -119,9 +119,10 @@ pub struct ControllerArgs {
     #[arg(long, default_value_t = 30002)]
     pub secondary_port: u16,
     /// Real-time interface port, URScript in like the secondary (0: ephemeral); ur_rtde's
-    /// control interface uploads its script there.
-    #[arg(long, default_value_t = 30003)]
-    pub realtime_port: u16,
+    /// control interface uploads its script there. Default: 30003 beside the default
+    /// secondary port, ephemeral when --secondary-port is given another value.
+    #[arg(long)]
+    pub realtime_port: Option<u16>,
     /// Start powered on with brakes released (RUNNING); `--start-running false` starts in
     /// POWER_OFF like a freshly booted robot (then: dashboard `power on`, `brake release`).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
@@ -145,7 +146,14 @@ fn controller(args: &ControllerArgs) -> Result<ExitCode> {
         dashboard_port: args.dashboard_port,
         primary_port: args.primary_port,
         secondary_port: args.secondary_port,
-        realtime_port: Some(args.realtime_port),
+        realtime_port: Some(
+            args.realtime_port
+                .unwrap_or(if args.secondary_port == 30002 {
+                    30003
+                } else {
+                    0
+                }),
+        ),
         start_running: args.start_running,
         program_dir: args.program_dir.clone(),
         ..Config::default()
