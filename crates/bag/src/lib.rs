@@ -211,3 +211,48 @@ pub fn fuzz_cdr(data: &[u8]) {
     }
     let _ = msgs::JointStateMsg::decode(data);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fuzz entry never panics on cut or corrupted versions of real messages.
+    #[test]
+    fn fuzz_entry_survives_cut_and_flipped_messages() {
+        let camera = evade_camera::scenario::default_camera(true);
+        let header = msgs::Header {
+            stamp: 1.0,
+            frame_id: "camera_color_optical_frame".into(),
+        };
+        let info = convert::msg_from_camera(&camera, header.clone()).encode();
+        let data = [3u8; 24];
+        let image = msgs::Image {
+            header: header.clone(),
+            height: 2,
+            width: 4,
+            encoding: "rgb8".into(),
+            is_bigendian: false,
+            step: 12,
+            data: &data,
+        }
+        .encode();
+        let tf = msgs::encode_tf_message(&[msgs::TransformStamped {
+            header,
+            child_frame_id: "c".into(),
+            translation: [1.0, 2.0, 3.0],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+        }]);
+        for payload in [info, image, tf] {
+            for n in 0..payload.len() {
+                fuzz_cdr(&payload[..n]);
+            }
+            for i in 0..payload.len() {
+                for bit in [0x01u8, 0x80, 0xff] {
+                    let mut p = payload.clone();
+                    p[i] ^= bit;
+                    fuzz_cdr(&p);
+                }
+            }
+        }
+    }
+}
