@@ -473,6 +473,22 @@ mod tests {
     }
 
     #[test]
+    fn big_endian_payloads_decode() {
+        let mut w = CdrWriter::big_endian();
+        w.i32(5);
+        w.u32(250_000_000);
+        w.string("");
+        w.string_seq(&["elbow_joint", "wrist_1_joint"]);
+        w.f64_seq(&[0.5, -0.25]);
+        w.f64_seq(&[]);
+        w.f64_seq(&[]);
+        let js = JointStateMsg::decode(&w.finish()).unwrap();
+        assert_eq!(js.header.stamp, 5.25);
+        assert_eq!(js.name, vec!["elbow_joint", "wrist_1_joint"]);
+        assert_eq!(js.position, vec![0.5, -0.25]);
+    }
+
+    #[test]
     fn every_cut_of_a_message_is_an_error() {
         let data = [9u8; 12];
         let img = Image {
