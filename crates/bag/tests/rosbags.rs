@@ -3,13 +3,18 @@
 //! directories (obstacle JSON equal within float noise), with the camera pose chained through
 //! `/tf` and `/tf_static` and the joints from `/joint_states`.
 //!
+//! And the other way: a bag of [`BagRecorder`] (evade's topics as `std_msgs/msg/String`) is read
+//! by rosbags' reader, every message deserialised (`rosbags_read.py`).
+//!
 //! Needs `python3` with `rosbags` (and its `numpy`): `python3 -m pip install rosbags`. Without
 //! them the test prints one line and passes, unless `EVADE_REQUIRE_EXTERNAL=1` (then it fails).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use evade_bag::{Bag, BagOptions};
+use evade_bag::{
+    Bag, BagOptions, BagRecorder, EvadeEncoding, RecorderOptions, RunEvent, RunEventKind,
+};
 use evade_camera::dataset::{DatasetParams, frame_dir, generate_dataset};
 use evade_camera::scenario::{RandomSceneParams, Truth};
 use evade_camera::{Frame, read_frame};
@@ -63,19 +68,115 @@ fn assert_close(a: &serde_json::Value, b: &serde_json::Value, tol: f64, at: &str
     }
 }
 
-fn script() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/rosbags_write.py")
+fn script(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join(name)
+}
+
+/// Whether the test can run (prints one line and says no when rosbags is missing, unless
+/// `EVADE_REQUIRE_EXTERNAL=1`, then it fails).
+fn require_rosbags(test: &str) -> bool {
+    if rosbags_available() {
+        return true;
+    }
+    let msg = "python3 with the PyPI package rosbags not found (python3 -m pip install rosbags)";
+    if std::env::var("EVADE_REQUIRE_EXTERNAL").as_deref() == Ok("1") {
+        panic!("{msg}; EVADE_REQUIRE_EXTERNAL=1 requires it");
+    }
+    println!("skipping the rosbags {test} test: {msg}");
+    false
+}
+
+#[test]
+fn rosbags_reads_every_message_of_a_recorded_bag() {
+    if !require_rosbags("reader") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("evade-bag-rosbags-read-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let path = dir.join("run.mcap");
+    let scene = evade_camera::scenario::validation_2();
+    let q = scene.start.unwrap();
+    let camera = evade_camera::scenario::default_camera(true).half();
+    let (frame, _) = evade_camera::scenario::render_scene(
+        "validation-2",
+        None,
+        &scene,
+        &q,
+        &camera,
+        &evade_camera::RenderOptions::exact(),
+    );
+    let mut rec = BagRecorder::create(
+        &path,
+        RecorderOptions {
+            evade_topics: EvadeEncoding::RosString,
+            ..RecorderOptions::default()
+        },
+    )
+    .unwrap();
+    for k in 0..2u64 {
+        let stamp = 100.0 + 0.1 * k as f64;
+        rec.record_frame(&evade_camera::TimedFrame {
+            index: k,
+            stamp,
+            joints: Some(q),
+            frame: frame.clone(),
+        })
+        .unwrap();
+        rec.record_obstacles(stamp, &serde_json::json!({"obstacles": []}))
+            .unwrap();
+    }
+    rec.record_trajectory(
+        100.1,
+        &serde_json::json!({"t": [0.0], "q": [q], "qd": [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]}),
+    )
+    .unwrap();
+    rec.record_event(
+        100.2,
+        &RunEvent {
+            kind: RunEventKind::Replan,
+            reason: "new obstacle".into(),
+            joints: Some(q),
+        },
+    )
+    .unwrap();
+    rec.finish().unwrap();
+    let run = Command::new("python3")
+        .arg(script("rosbags_read.py"))
+        .arg(&path)
+        .output()
+        .expect("run python3");
+    assert!(
+        run.status.success(),
+        "rosbags_read.py failed: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(v["/camera/color/image_raw"]["count"], 2);
+    assert_eq!(
+        v["/camera/color/image_raw"]["first"],
+        serde_json::json!(["rgb8", 480, 270, 480 * 270 * 3])
+    );
+    assert_eq!(
+        v["/camera/aligned_depth_to_color/image_raw"]["first"],
+        serde_json::json!(["16UC1", 480, 270, 480 * 270 * 2])
+    );
+    assert_eq!(v["/camera/color/camera_info"]["first"][0], "plumb_bob");
+    assert_eq!(
+        v["/tf_static"]["first"],
+        serde_json::json!(["camera_color_optical_frame"])
+    );
+    assert_eq!(v["/joint_states"]["first"][0], "shoulder_pan_joint");
+    assert_eq!(v["/evade/obstacles"]["type"], "std_msgs/msg/String");
+    assert_eq!(v["/evade/events"]["first"]["kind"], "replan");
+    assert_eq!(v["/evade/trajectory"]["count"], 1);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn a_rosbags_bag_perceives_like_its_frame_directories() {
-    if !rosbags_available() {
-        let msg =
-            "python3 with the PyPI package rosbags not found (python3 -m pip install rosbags)";
-        if std::env::var("EVADE_REQUIRE_EXTERNAL").as_deref() == Ok("1") {
-            panic!("{msg}; EVADE_REQUIRE_EXTERNAL=1 requires it");
-        }
-        println!("skipping the rosbags third-party writer test: {msg}");
+    if !require_rosbags("writer") {
         return;
     }
     let dir = std::env::temp_dir().join(format!("evade-bag-rosbags-{}", std::process::id()));
@@ -93,7 +194,7 @@ fn a_rosbags_bag_perceives_like_its_frame_directories() {
     generate_dataset(&frames, &params, &|| {}).unwrap();
     let out = dir.join("bag");
     let run = Command::new("python3")
-        .arg(script())
+        .arg(script("rosbags_write.py"))
         .arg(&frames)
         .arg(&out)
         .output()
