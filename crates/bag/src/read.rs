@@ -35,8 +35,9 @@ pub struct BagOptions {
     /// Largest colour–depth stamp difference of a pair, seconds (default half the median
     /// colour period).
     pub pair_tolerance: Option<f64>,
-    /// Joint states are used up to this far (seconds) outside their first and last stamp;
-    /// further away a frame has no joints.
+    /// Joint states are used up to this far (seconds) outside their first and last stamp,
+    /// and into a gap of over a second between two of them; further away a frame has no
+    /// joints.
     pub joint_tolerance: f64,
 }
 
@@ -607,12 +608,10 @@ impl Bag {
         }
         let (t0, q0) = j[i - 1];
         let (t1, q1) = j[i];
-        if t1 - t0 > 2.0 * self.joint_tolerance.max(1e-9) + 1.0 {
-            // A gap of over a second in the joint states: nothing known in it.
-            let near = (t - t0).min(t1 - t);
-            if near > self.joint_tolerance {
-                return None;
-            }
+        // Across a gap of over a second in the joint states nothing is known, except near
+        // its ends.
+        if t1 - t0 > 1.0 && (t - t0).min(t1 - t) > self.joint_tolerance {
+            return None;
         }
         let a = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
         Some(std::array::from_fn(|k| q0[k] + a * (q1[k] - q0[k])))
