@@ -26,9 +26,10 @@
 //! six UR joint names in any order, optionally prefixed as by ur_robot_driver's `tf_prefix`).
 //! Topics default to the RealSense ROS 2 wrapper's names ([`TopicSelection`]).
 //!
-//! What it is not: no ROS node or DDS participant (it reads and writes files), no compressed
-//! MCAP chunks (`mcap` is built without zstd/lz4: a compressed bag is refused with a message
-//! saying how to decompress it), no `compressed` image transport, no unregistered depth.
+//! Chunks may be uncompressed or zstd-compressed (what `ros2 bag record -s mcap` writes by
+//! default; `mcap` is built with its `zstd` feature only). What it is not: no ROS node or DDS
+//! participant (it reads and writes files), no lz4 chunks (refused with a message saying how to
+//! convert the bag), no `compressed` image transport, no unregistered depth.
 //!
 //! ```
 //! use evade_bag::{Bag, BagOptions, BagRecorder, RecorderOptions};
@@ -63,7 +64,8 @@ use std::path::PathBuf;
 
 pub use read::{Bag, BagFrame, BagInfo, BagOptions, BagSource, Playback, TopicInfo, bag_info};
 pub use write::{
-    BagRecorder, BagWriter, CameraTf, EvadeEncoding, RecorderOptions, RunEvent, RunEventKind,
+    BagRecorder, BagWriter, CameraTf, ChunkCompression, EvadeEncoding, RecorderOptions, RunEvent,
+    RunEventKind,
 };
 
 /// The UR joint names, base first (ur_description, ur_robot_driver).

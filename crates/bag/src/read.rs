@@ -208,7 +208,7 @@ fn mcap_error(path: &Path, e: mcap::McapError) -> BagError {
         }
         mcap::McapError::BadMagic => format!("{e}: not an MCAP file (or truncated)"),
         mcap::McapError::UnsupportedCompression(name) => format!(
-            "chunks are compressed with `{name}`, which this build does not read; decompress the bag first (`mcap convert --compression none in.mcap out.mcap`, or `ros2 bag convert`)"
+            "chunks are compressed with `{name}`, which this build does not read (it reads uncompressed and zstd chunks); convert the bag first (`mcap convert --compression zstd in.mcap out.mcap`, or `ros2 bag convert`)"
         ),
         _ => e.to_string(),
     };

@@ -31,9 +31,24 @@ pub struct BagWriter {
     sequence: HashMap<u16, u32>,
 }
 
+/// How a [`BagWriter`] stores its chunks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ChunkCompression {
+    /// Uncompressed chunks (the default: images do not compress much, and it is fastest).
+    #[default]
+    None,
+    /// zstd-compressed chunks, as `ros2 bag record -s mcap` writes by default.
+    Zstd,
+}
+
 impl BagWriter {
     /// Starts a bag at `path` (written to a temporary sibling until [`BagWriter::finish`]).
     pub fn create(path: &Path) -> Result<BagWriter, BagError> {
+        BagWriter::create_with(path, ChunkCompression::None)
+    }
+
+    /// [`BagWriter::create`] with a chunk compression.
+    pub fn create_with(path: &Path, compression: ChunkCompression) -> Result<BagWriter, BagError> {
         let io = |source| BagError::Io {
             path: path.to_path_buf(),
             source,
@@ -54,7 +69,10 @@ impl BagWriter {
             source,
         })?;
         let writer = mcap::WriteOptions::new()
-            .compression(None)
+            .compression(match compression {
+                ChunkCompression::None => None,
+                ChunkCompression::Zstd => Some(mcap::Compression::Zstd),
+            })
             .profile("ros2")
             .library(concat!("evade-bag ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::with_capacity(1 << 20, file))

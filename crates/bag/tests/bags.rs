@@ -8,8 +8,8 @@ use evade_bag::msgs::{
     self, CAMERA_INFO_TYPE, Header, IMAGE_TYPE, Image, TF_TYPE, TransformStamped,
 };
 use evade_bag::{
-    Bag, BagOptions, BagRecorder, BagSource, BagWriter, CameraTf, Playback, RecorderOptions,
-    RunEvent, RunEventKind, bag_info,
+    Bag, BagOptions, BagRecorder, BagSource, BagWriter, CameraTf, ChunkCompression, Playback,
+    RecorderOptions, RunEvent, RunEventKind, bag_info,
 };
 use evade_camera::{Frame, FrameSource, RenderOptions, SourceError, TimedFrame, scenario};
 use evade_kinematics::Pose;
@@ -283,8 +283,19 @@ fn write_tf(w: &mut BagWriter) {
 
 /// A bag of the given images (plus camera info and tf unless told otherwise).
 fn bag(dir: &Path, name: &str, images: &[Img], info: bool, tf: bool) -> PathBuf {
+    bag_with(dir, name, images, info, tf, ChunkCompression::None)
+}
+
+fn bag_with(
+    dir: &Path,
+    name: &str,
+    images: &[Img],
+    info: bool,
+    tf: bool,
+    compression: ChunkCompression,
+) -> PathBuf {
     let path = dir.join(format!("{name}.mcap"));
-    let mut w = BagWriter::create(&path).unwrap();
+    let mut w = BagWriter::create_with(&path, compression).unwrap();
     if info {
         write_info(&mut w, "plumb_bob", vec![0.0; 5]);
     }
@@ -320,6 +331,29 @@ fn a_good_small_bag_opens() {
     assert_eq!(f.frame.color.data, vec![7; 36]);
     assert_eq!(f.frame.depth.data, vec![0x0707; 12]);
     assert!((f.frame.camera.base_from_camera.translation.y - 1.7).abs() < 1e-12);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// zstd chunks (`ros2 bag record -s mcap`'s default) read back to the same frames.
+#[test]
+fn zstd_compressed_chunks_read_back() {
+    let dir = temp_dir("zstd");
+    let images = [color(1.0), depth(1.001), color(2.0), depth(2.0)];
+    let plain = bag(&dir, "plain", &images, true, true);
+    let packed = bag_with(&dir, "zstd", &images, true, true, ChunkCompression::Zstd);
+    let raw = std::fs::read(&packed).unwrap();
+    assert!(
+        raw.windows(4).any(|w| w == b"zstd"),
+        "the chunks are zstd-compressed"
+    );
+    let (a, b) = (
+        Bag::open(&plain, &BagOptions::default()).unwrap(),
+        Bag::open(&packed, &BagOptions::default()).unwrap(),
+    );
+    assert_eq!(b.frames().len(), 2);
+    for i in 0..2 {
+        assert_eq!(a.frame(i).unwrap(), b.frame(i).unwrap());
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
