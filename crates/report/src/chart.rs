@@ -1026,6 +1026,23 @@ mod tests {
     }
 
     #[test]
+    fn timing_chart_with_one_stage_or_zero_durations_still_draws() {
+        let one = [TimingStage {
+            name: "plan".into(),
+            seconds: 0.002,
+            kind: StageKind::Planning,
+        }];
+        let image = timing_chart("one", &one).unwrap();
+        assert!(count_color(&image, StageKind::Planning.color()) > 26 * 100);
+        let zero = [TimingStage {
+            name: "idle".into(),
+            seconds: 0.0,
+            kind: StageKind::Other,
+        }];
+        timing_chart("zero", &zero).unwrap();
+    }
+
+    #[test]
     fn timing_chart_switches_to_log_scale_for_wide_ranges() {
         let stages = [
             TimingStage {
