@@ -134,6 +134,45 @@ fn moveit_request_in_a_moveit_scene() {
     }
 }
 
+/// A MotionBenchMaker problem as robowflex wrote it (ACM rows as plain boolean lists), on the
+/// built-in UR5: read and solved, ending at the request's goal.
+#[test]
+fn motionbenchmaker_pair_plans() {
+    let mbm = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../geometry/tests/data/motionbenchmaker/box_ur5/"
+    );
+    let out = evade(&[
+        "plan",
+        "--robot",
+        "ur5",
+        "--moveit-scene",
+        &format!("{mbm}scene0001.yaml"),
+        "--moveit-request",
+        &format!("{mbm}request0001.yaml"),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = json(&out);
+    let w = v["waypoints"].as_array().unwrap();
+    let last: Vec<f64> = serde_json::from_value(w[w.len() - 1].clone()).unwrap();
+    let goal = [
+        -0.5967475061264721,
+        -0.7665678720674942,
+        1.373208815745217,
+        -2.184912337240673,
+        -1.563569777871108,
+        0.1145459363691259,
+    ];
+    for j in 0..6 {
+        let k = (last[j] - goal[j]) / std::f64::consts::TAU;
+        assert!((k - k.round()).abs() < 1e-9, "{last:?}");
+    }
+}
+
 #[test]
 fn bench_plan_runs_a_set() {
     let out = evade(&["bench", "plan", "--set", "seed", "--count", "3", "--json"]);
