@@ -16,8 +16,12 @@
 //! Unknown obstacles are never forgotten by this: a new thing keeps its full shadow, because
 //! the space behind a surface that just appeared is not known to be free.
 //!
-//! What it is NOT: an occupancy map. Free space is not accumulated across frames; only the
-//! identity of known objects is.
+//! [`WorldModel`] is the live loop's world over time, built on it: every frame's obstacles,
+//! unknown space kept occupied until a frame sees it empty, known objects from the CNN when
+//! they arrive, and a speed estimate per obstacle.
+//!
+//! What it is NOT: a probabilistic occupancy map. Free space is not accumulated across frames;
+//! occupied space is dropped only when a frame sees it empty.
 
 use evade_camera::Frame;
 use evade_geometry::{Object, Shape};
@@ -288,6 +292,259 @@ fn surface_samples(object: &Object) -> Vec<DVec3> {
         .collect()
 }
 
+/// Settings of [`WorldModel`].
+#[derive(Clone, Copy, Debug)]
+pub struct WorldConfig {
+    /// The known-object memory inside.
+    pub memory: MemoryConfig,
+    /// An obstacle of a frame continues one of the previous frame when their centres are
+    /// within this, metres (else it is a new obstacle).
+    pub track_gate: f64,
+    /// Speed estimates are clamped to this, m/s.
+    pub max_speed: f64,
+    /// A remembered unknown cell is dropped when the robot's body (its spheres at the frame's
+    /// joints, grown by this) holds it, metres.
+    pub robot_clearance: f64,
+}
+
+impl Default for WorldConfig {
+    fn default() -> WorldConfig {
+        WorldConfig {
+            memory: MemoryConfig::default(),
+            track_gate: 0.35,
+            max_speed: 2.5,
+            robot_clearance: 0.02,
+        }
+    }
+}
+
+/// One obstacle of the world model with what is known of its motion.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackedObstacle {
+    /// The obstacle (base frame).
+    pub obstacle: Obstacle,
+    /// Track id: the same object keeps its id from frame to frame.
+    pub id: u64,
+    /// Estimated speed of its centre, m/s (0 for a first sighting and for remembered space).
+    pub speed: f64,
+    /// Stamp of the first frame that saw it, s.
+    pub first_seen: f64,
+}
+
+/// What one [`WorldModel::update`] did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WorldUpdate {
+    /// The obstacles to check and plan against now.
+    pub obstacles: Vec<TrackedObstacle>,
+    /// Ids of obstacles this frame saw for the first time.
+    pub new_ids: Vec<u64>,
+    /// Unknown cells of earlier frames kept because this frame did not see their space.
+    pub remembered_cells: usize,
+    /// Unknown cells of earlier frames dropped because this frame saw their space empty.
+    pub carved_cells: usize,
+    /// The known-object memory's decisions.
+    pub memory: MemoryUpdate,
+}
+
+#[derive(Clone, Debug)]
+struct Track {
+    id: u64,
+    label: ObstacleLabel,
+    center: DVec3,
+    stamp: f64,
+    speed: f64,
+    first_seen: f64,
+}
+
+/// The world model over time: the one place that fuses frames.
+///
+/// - Every frame's obstacles are in it from that frame on (with their shadow volumes: hidden
+///   space is occupied).
+/// - Unknown space seen occupied stays occupied until a frame sees it **empty**: each
+///   remembered unknown voxel cell is kept while later frames see it hidden (behind something
+///   nearer, behind the arm) or not at all (no depth, out of view), and dropped when a frame
+///   measures space beyond it (seen through) or measures a surface there that perception did
+///   not call an obstacle (the table where a box stood), or when the robot's body holds it.
+/// - Known objects (the CNN's fits, [`WorldModel::adopt_known`]) are carried by a
+///   [`SceneMemory`]: hidden ones are kept, seen-through ones forgotten.
+/// - Each obstacle is tracked by its centre from frame to frame (nearest centre of the same
+///   label within [`WorldConfig::track_gate`]) and gets a speed estimate, which the watcher's
+///   separation margin uses.
+#[derive(Clone, Debug)]
+pub struct WorldModel {
+    memory: SceneMemory,
+    config: WorldConfig,
+    /// Unknown cells of earlier frames (centre, voxel size).
+    remembered: Vec<(DVec3, f64)>,
+    tracks: Vec<Track>,
+    next_id: u64,
+}
+
+impl WorldModel {
+    /// An empty world model.
+    pub fn new(config: WorldConfig) -> WorldModel {
+        WorldModel {
+            memory: SceneMemory::new(config.memory),
+            config,
+            remembered: Vec::new(),
+            tracks: Vec::new(),
+            next_id: 1,
+        }
+    }
+
+    /// The known objects held now.
+    pub fn known(&self) -> &[Obstacle] {
+        self.memory.known()
+    }
+
+    /// Adopts known-object fits (the CNN's, which arrive later than the frame they came
+    /// from): each replaces the remembered object of its label; from the next frame on, the
+    /// unknown slivers a kept known object explains are dropped.
+    pub fn adopt_known(&mut self, fits: &[Obstacle]) {
+        for fit in fits.iter().filter(|f| f.label != ObstacleLabel::Unknown) {
+            self.memory.known.retain(|k| k.label != fit.label);
+            self.memory.known.push(fit.clone());
+        }
+    }
+
+    /// Fuses one frame's perceived obstacles (taken at `stamp`, with the robot's collision
+    /// spheres at the frame's joints in `robot`).
+    pub fn update(
+        &mut self,
+        frame: &Frame,
+        stamp: f64,
+        perceived: &ObstacleSet,
+        robot: &[crate::Sphere],
+    ) -> WorldUpdate {
+        let view = DepthView::new(frame);
+        let memory = self.memory.update(frame, perceived);
+        // This frame's unknown cells, keyed on a grid to find remembered ones it repeats.
+        let key = |c: DVec3, s: f64| {
+            let k = c / s;
+            (k.x.round() as i64, k.y.round() as i64, k.z.round() as i64)
+        };
+        let mut now = std::collections::HashSet::new();
+        let mut cells_now: Vec<(DVec3, f64)> = Vec::new();
+        for o in &memory.obstacles.obstacles {
+            if let (ShapeKind::Voxels, Some(s), Some(centers)) =
+                (o.shape, o.voxel_size, o.centers.as_ref())
+            {
+                for c in centers {
+                    let c = DVec3::from_array(*c);
+                    now.insert(key(c, s));
+                    cells_now.push((c, s));
+                }
+            }
+        }
+        let margin = self.config.memory.surface_margin;
+        let clearance = self.config.robot_clearance;
+        let mut carved = 0usize;
+        let mut kept_cells = Vec::new();
+        for &(c, s) in &self.remembered {
+            if now.contains(&key(c, s)) {
+                continue;
+            }
+            let in_robot = robot
+                .iter()
+                .any(|sp| (c - sp.center).length() < sp.radius + clearance + 0.5 * s);
+            let seen_empty = match view.visibility(c, margin) {
+                Visibility::Free | Visibility::Surface => true,
+                Visibility::Hidden | Visibility::Unknown => false,
+            };
+            if in_robot || seen_empty {
+                carved += 1;
+            } else {
+                kept_cells.push((c, s));
+            }
+        }
+        let obstacles = memory.obstacles.obstacles.clone();
+        let remembered_cells = kept_cells.len();
+        let remembered_space = (!kept_cells.is_empty()).then(|| {
+            let size = kept_cells.iter().map(|c| c.1).fold(0.0, f64::max);
+            Obstacle::voxels(
+                ObstacleLabel::Unknown,
+                size,
+                kept_cells.iter().map(|c| c.0).collect(),
+                0,
+                0.0,
+            )
+        });
+        self.remembered = cells_now;
+        self.remembered.extend(kept_cells);
+        // Tracks: the nearest previous centre of the same label within the gate.
+        let mut tracks = Vec::with_capacity(obstacles.len());
+        let mut used = vec![false; self.tracks.len()];
+        let mut out = Vec::with_capacity(obstacles.len());
+        let mut new_ids = Vec::new();
+        for o in obstacles {
+            let center = DVec3::from_array(o.center);
+            let best = self
+                .tracks
+                .iter()
+                .enumerate()
+                .filter(|(k, t)| !used[*k] && t.label == o.label)
+                .map(|(k, t)| (k, (t.center - center).length()))
+                .filter(|(_, d)| *d <= self.config.track_gate)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let track = match best {
+                Some((k, d)) => {
+                    used[k] = true;
+                    let t = &self.tracks[k];
+                    let dt = stamp - t.stamp;
+                    let measured = if dt > 1e-6 { d / dt } else { t.speed };
+                    // A fast rise, a slow fall: a moving thing is not forgotten to move.
+                    let speed = measured.max(0.5 * t.speed).min(self.config.max_speed);
+                    Track {
+                        id: t.id,
+                        label: o.label,
+                        center,
+                        stamp,
+                        speed,
+                        first_seen: t.first_seen,
+                    }
+                }
+                None => {
+                    let id = self.next_id;
+                    self.next_id += 1;
+                    new_ids.push(id);
+                    Track {
+                        id,
+                        label: o.label,
+                        center,
+                        stamp,
+                        speed: 0.0,
+                        first_seen: stamp,
+                    }
+                }
+            };
+            out.push(TrackedObstacle {
+                obstacle: o,
+                id: track.id,
+                speed: track.speed,
+                first_seen: track.first_seen,
+            });
+            tracks.push(track);
+        }
+        self.tracks = tracks;
+        // Space remembered from earlier frames: not a tracked object (id 0), at rest.
+        if let Some(obstacle) = remembered_space {
+            out.push(TrackedObstacle {
+                obstacle,
+                id: 0,
+                speed: 0.0,
+                first_seen: stamp,
+            });
+        }
+        WorldUpdate {
+            obstacles: out,
+            new_ids,
+            remembered_cells,
+            carved_cells: carved,
+            memory,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -469,5 +726,49 @@ mod tests {
         );
         assert_eq!(u.obstacles.obstacles, vec![moved.clone()]);
         assert_eq!(memory.known(), &[moved]);
+    }
+    /// The world model keeps unknown space until a frame sees it empty, and tracks speed.
+    #[test]
+    fn world_model_drops_space_only_when_seen_empty() {
+        let mut world = WorldModel::new(WorldConfig::default());
+        let thing = ObstacleSet {
+            obstacles: vec![voxels(vec![[0.0, 0.5, 0.5], [0.02, 0.5, 0.5]])],
+        };
+        let u = world.update(&frame(3.0, None), 0.0, &thing, &[]);
+        assert_eq!(u.obstacles.len(), 1);
+        assert_eq!(u.new_ids.len(), 1);
+        // Hidden behind something nearer (1 m, all columns): kept, not re-perceived.
+        let hidden = frame(1.0, None);
+        let u = world.update(&hidden, 0.1, &ObstacleSet::default(), &[]);
+        assert_eq!(u.remembered_cells, 2, "{u:?}");
+        assert_eq!(u.obstacles.len(), 1);
+        // The robot's body holds one cell: that one goes.
+        let arm = [crate::Sphere {
+            center: DVec3::new(-0.03, 0.5, 0.5),
+            radius: 0.005,
+        }];
+        let u = world.update(&hidden, 0.2, &ObstacleSet::default(), &arm);
+        assert_eq!((u.remembered_cells, u.carved_cells), (1, 1));
+        // Seen through (the wall at 3 m measured behind it): dropped.
+        let u = world.update(&frame(3.0, None), 0.3, &ObstacleSet::default(), &[]);
+        assert_eq!((u.remembered_cells, u.carved_cells), (0, 1));
+        assert!(u.obstacles.is_empty());
+    }
+
+    #[test]
+    fn world_model_tracks_a_moving_obstacle() {
+        let mut world = WorldModel::new(WorldConfig::default());
+        let at = |x: f64| ObstacleSet {
+            obstacles: vec![cylinder(ObstacleLabel::Unknown, [x, 0.5, 0.5])],
+        };
+        let f = frame(3.0, None);
+        let first = world.update(&f, 0.0, &at(0.0), &[]);
+        let second = world.update(&f, 0.1, &at(0.1), &[]);
+        assert_eq!(first.obstacles[0].id, second.obstacles[0].id);
+        assert!((second.obstacles[0].speed - 1.0).abs() < 1e-6);
+        assert_eq!(second.obstacles[0].first_seen, 0.0);
+        // Beyond the gate: a new object.
+        let third = world.update(&f, 0.2, &at(1.0), &[]);
+        assert_ne!(third.obstacles[0].id, first.obstacles[0].id);
     }
 }
