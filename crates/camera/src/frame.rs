@@ -279,6 +279,8 @@ impl CameraInfo {
                 depth_to_color: s.color_from_depth.to_matrix(),
                 distortion: s.distortion,
             }),
+            stamp: None,
+            joints: None,
         };
         // Serialising plain numbers and structs cannot fail.
         let mut text = serde_json::to_string_pretty(&json).unwrap_or_default();
@@ -339,6 +341,44 @@ struct CameraJson {
     distortion: Option<Distortion>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     depth_camera: Option<DepthCameraJson>,
+    /// Capture metadata (see [`Capture`]); not part of [`CameraInfo`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    stamp: Option<f64>,
+    /// Capture metadata (see [`Capture`]); not part of [`CameraInfo`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    joints: Option<[f64; 6]>,
+}
+
+/// The optional capture keys of a `camera.json`: when the frame was taken (`stamp`, seconds on
+/// the recording's clock) and the arm's joints then (`joints`, radians). Read by
+/// [`crate::sequence::FrameSequence`]; [`Frame`] does not carry them (writing a frame drops
+/// them).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Capture {
+    /// Capture time, s.
+    pub stamp: Option<f64>,
+    /// Joints at capture, rad.
+    pub joints: Option<[f64; 6]>,
+}
+
+/// The capture keys of a `camera.json` text (the rest is checked by [`parse_camera_json`]).
+/// A stamp must be finite and ≥ 0, joints finite.
+pub fn parse_capture(bytes: &[u8]) -> Result<Capture, String> {
+    let json: CameraJson = serde_json::from_slice(bytes).map_err(|e| e.to_string())?;
+    if let Some(t) = json.stamp
+        && !(t.is_finite() && t >= 0.0)
+    {
+        return Err(format!("stamp = {t}: expected a finite number of seconds >= 0"));
+    }
+    if let Some(q) = json.joints
+        && q.iter().any(|v| !v.is_finite())
+    {
+        return Err("joints: expected six finite numbers (radians)".into());
+    }
+    Ok(Capture {
+        stamp: json.stamp,
+        joints: json.joints,
+    })
 }
 
 #[derive(Serialize, Deserialize)]

@@ -64,7 +64,9 @@ pub mod frame;
 pub mod labels;
 pub mod render;
 pub mod scenario;
+pub mod sequence;
 pub mod sheet;
+pub mod sim_source;
 pub mod source;
 
 use std::path::PathBuf;

@@ -302,6 +302,11 @@ pub struct WorldConfig {
     pub track_gate: f64,
     /// Speed estimates are clamped to this, m/s.
     pub max_speed: f64,
+    /// A speed is the centre's displacement over (at least) this long, s: one frame's
+    /// centre jitter over a long baseline is a small speed.
+    pub speed_window: f64,
+    /// Centre jitter subtracted from a displacement before it counts as motion, m.
+    pub centre_noise: f64,
     /// A remembered unknown cell is dropped when the robot's body (its spheres at the frame's
     /// joints, grown by this) holds it, metres.
     pub robot_clearance: f64,
@@ -313,6 +318,8 @@ impl Default for WorldConfig {
             memory: MemoryConfig::default(),
             track_gate: 0.35,
             max_speed: 2.5,
+            speed_window: 0.25,
+            centre_noise: 0.02,
             robot_clearance: 0.02,
         }
     }
@@ -325,7 +332,8 @@ pub struct TrackedObstacle {
     pub obstacle: Obstacle,
     /// Track id: the same object keeps its id from frame to frame.
     pub id: u64,
-    /// Estimated speed of its centre, m/s (0 for a first sighting and for remembered space).
+    /// Estimated speed of its centre, m/s: its displacement over the speed window less the
+    /// centre noise (0 for a first sighting and for remembered space).
     pub speed: f64,
     /// Stamp of the first frame that saw it, s.
     pub first_seen: f64,
@@ -351,7 +359,8 @@ struct Track {
     id: u64,
     label: ObstacleLabel,
     center: DVec3,
-    stamp: f64,
+    /// Recent (stamp, centre), oldest first, spanning about the speed window.
+    past: std::collections::VecDeque<(f64, DVec3)>,
     speed: f64,
     first_seen: f64,
 }
@@ -487,19 +496,28 @@ impl WorldModel {
                 .filter(|(_, d)| *d <= self.config.track_gate)
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             let track = match best {
-                Some((k, d)) => {
+                Some((k, _)) => {
                     used[k] = true;
                     let t = &self.tracks[k];
-                    let dt = stamp - t.stamp;
-                    let measured = if dt > 1e-6 { d / dt } else { t.speed };
-                    // A fast rise, a slow fall: a moving thing is not forgotten to move.
-                    let speed = measured.max(0.5 * t.speed).min(self.config.max_speed);
+                    let mut past = t.past.clone();
+                    past.push_back((stamp, center));
+                    // Keep the newest entry that is at least the window old, and all after it.
+                    while past.len() > 2 && stamp - past[1].0 >= self.config.speed_window {
+                        past.pop_front();
+                    }
+                    let (t0, c0) = past[0];
+                    let dt = stamp - t0;
+                    let speed = if dt > 1e-6 {
+                        ((center - c0).length() - self.config.centre_noise).max(0.0) / dt
+                    } else {
+                        t.speed
+                    };
                     Track {
                         id: t.id,
                         label: o.label,
                         center,
-                        stamp,
-                        speed,
+                        past,
+                        speed: speed.min(self.config.max_speed),
                         first_seen: t.first_seen,
                     }
                 }
@@ -511,7 +529,7 @@ impl WorldModel {
                         id,
                         label: o.label,
                         center,
-                        stamp,
+                        past: std::collections::VecDeque::from([(stamp, center)]),
                         speed: 0.0,
                         first_seen: stamp,
                     }
@@ -765,10 +783,14 @@ mod tests {
         let first = world.update(&f, 0.0, &at(0.0), &[]);
         let second = world.update(&f, 0.1, &at(0.1), &[]);
         assert_eq!(first.obstacles[0].id, second.obstacles[0].id);
-        assert!((second.obstacles[0].speed - 1.0).abs() < 1e-6);
+        // 0.1 m in 0.1 s, less the 2 cm of centre noise.
+        assert!((second.obstacles[0].speed - 0.8).abs() < 1e-6);
+        // Jitter below the noise is no motion.
+        let still = world.update(&f, 0.15, &at(0.105), &[]);
+        assert!(still.obstacles[0].speed < 0.8);
         assert_eq!(second.obstacles[0].first_seen, 0.0);
         // Beyond the gate: a new object.
-        let third = world.update(&f, 0.2, &at(1.0), &[]);
+        let third = world.update(&f, 0.25, &at(1.0), &[]);
         assert_ne!(third.obstacles[0].id, first.obstacles[0].id);
     }
 }

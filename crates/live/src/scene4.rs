@@ -1,0 +1,269 @@
+//! Scene 4 of `evade demo`: a box put down on the remaining path while the arm moves.
+//!
+//! [`Eyes`] is the simulated camera and the perception behind it for one look (render at
+//! given joints, perceive, fuse with the scene memory, build the padded collision world);
+//! [`Placement`] chooses where the box goes so that the scene tests what it should: on the
+//! first plan's path late enough for a watcher to see it and stop, apart from the other
+//! objects, and where a replan from where the arm will have stopped exists (checked by the
+//! real thing: render, perceive, plan). The stop and the replan themselves are the live loop
+//! ([`crate::run_live`]).
+
+use evade_camera::scenario::render_scene;
+use evade_camera::{CameraInfo, Frame, RenderOptions};
+use evade_geometry::{CollisionWorld, Object, RobotBody, Scene, Shape};
+use evade_kinematics::{Arm, Joints, Pose};
+use evade_planner::Goal;
+use evade_seg::Segmenter;
+use evade_vision::PerceptionConfig;
+use evade_vision::memory::{MemoryUpdate, SceneMemory, TrackedObstacle};
+use glam::DVec3;
+
+use crate::LiveError;
+use crate::watch::{Margin, check_world};
+use crate::stages::{self as pipeline, MotionConfig, Perceived};
+
+type Result<T> = std::result::Result<T, LiveError>;
+
+/// Scene 4's box comes into the camera's view this fraction of the motion's duration in.
+pub const APPEAR_FRACTION: f64 = 0.10;
+
+/// Scene 4's simulated camera and the perception behind it: what the robot sees of a world
+/// with the arm at given joints, fused with the scene memory, as a collision world to plan in.
+pub struct Eyes<'a> {
+    /// The cell (its static structure and robot; its objects are what must be perceived).
+    cell: &'a Scene,
+    static_cell: Vec<Object>,
+    camera: &'a CameraInfo,
+    body: &'a RobotBody,
+    segmenter: Option<&'a Segmenter>,
+    padding: f64,
+}
+
+/// What one [`Eyes::look`] gave.
+pub struct Look {
+    /// The rendered frame.
+    pub frame: Frame,
+    /// What perception found in it.
+    pub perceived: Perceived,
+    /// Fused with the memory.
+    pub fused: MemoryUpdate,
+    /// The padded collision world of the fused obstacles.
+    pub world: CollisionWorld,
+}
+
+impl<'a> Eyes<'a> {
+    /// Eyes on `cell` through `camera`.
+    pub fn new(
+        cell: &'a Scene,
+        camera: &'a CameraInfo,
+        body: &'a RobotBody,
+        segmenter: Option<&'a Segmenter>,
+        padding: f64,
+    ) -> Eyes<'a> {
+        Eyes {
+            cell,
+            static_cell: pipeline::static_objects(cell),
+            camera,
+            body,
+            segmenter,
+            padding,
+        }
+    }
+
+    /// Renders `seen` with the arm at `q` (camera noise seeded by `seed`), perceives, fuses
+    /// the obstacles with `memory` and builds the padded collision world.
+    pub fn look(
+        &self,
+        name: &str,
+        seed: u64,
+        seen: &Scene,
+        q: &Joints,
+        memory: &mut SceneMemory,
+    ) -> Result<Look> {
+        let (frame, _) = render_scene(
+            name,
+            Some(seed),
+            seen,
+            q,
+            self.camera,
+            &RenderOptions::kinect_v2(seed),
+        );
+        let perceived = pipeline::perceive(
+            &frame,
+            q,
+            self.body,
+            &self.static_cell,
+            self.segmenter,
+            &PerceptionConfig::default(),
+        )?;
+        let fused = memory.update(&frame, &perceived.obstacles);
+        // The world as the live loop plans in it: obstacles at rest grown by the margin's
+        // constant and the plan clearance.
+        let tracked: Vec<TrackedObstacle> = fused
+            .obstacles
+            .obstacles
+            .iter()
+            .map(|o| TrackedObstacle {
+                obstacle: o.clone(),
+                id: 0,
+                speed: 0.0,
+                first_seen: 0.0,
+            })
+            .collect();
+        let world = check_world(
+            self.cell,
+            &tracked,
+            self.body,
+            q,
+            self.padding,
+            &Margin {
+                constant: Margin::default().constant + crate::LiveConfig::default().plan_clearance,
+                ..Margin::default()
+            },
+            0.0,
+        )?;
+        Ok(Look {
+            frame,
+            perceived,
+            fused,
+            world,
+        })
+    }
+}
+
+/// What scene 4's box placement needs to try a place: the cell, the arm, and the camera and
+/// perception that will look at it.
+pub struct Placement<'a> {
+    /// The camera and perception.
+    pub eyes: &'a Eyes<'a>,
+    /// The arm.
+    pub arm: &'a Arm,
+    /// Planning settings for the replan check.
+    pub motion: &'a MotionConfig,
+    /// Camera noise seed.
+    pub seed: u64,
+    /// What the first frame established.
+    pub memory: &'a SceneMemory,
+}
+
+impl Placement<'_> {
+    /// Scene 4's box: under the path's TCP somewhere from 30 % to 90 % along the path, at the
+    /// first place where the path does not touch it before a third of the way (so that a watcher
+    /// has time to see it and stop), apart from the cell's other objects, and where the
+    /// camera's view of it from where the robot will have stopped still allows a replan:
+    /// perception treats the space behind a new object as occupied, and a goal hidden behind
+    /// the box cannot be certified (evade would rightly refuse to move there). That check runs
+    /// the real thing: render the camera with the box, perceive, build the planning scene,
+    /// plan.
+    pub fn place(&self, samples: &[Joints]) -> Result<Object> {
+        let n = samples.len();
+        let cell = self.eyes.cell;
+        let statics = &self.eyes.static_cell;
+        let candidates = (30..=90)
+            .step_by(5)
+            .flat_map(|percent| [(percent, 0.10), (percent, 0.07)]);
+        // The perception check costs a render and a perception each: only a few.
+        let mut perception_checks = 0;
+        for (percent, footprint) in candidates {
+            if perception_checks == 8 {
+                break;
+            }
+            let tcp = self.arm.fk(&samples[n * percent / 100]).translation;
+            let object = appearing_object(tcp, footprint);
+            // The cell's structure (the scene's allowed contacts name it) and the box alone.
+            let mut alone = cell.clone();
+            alone.objects = statics.clone();
+            alone.objects.push(object.clone());
+            let world = pipeline::world(&alone, 0.0)?;
+            let Some(first_hit) = samples.iter().position(|q| !world.is_free(q)) else {
+                continue;
+            };
+            // Apart from the objects standing on the table (not overlapping them).
+            let clear_of_cell = cell
+                .objects
+                .iter()
+                .filter(|o| !statics.iter().any(|s| s.name == o.name))
+                .all(|o| footprint_gap(o, &object, footprint) > 0.01);
+            let late = first_hit >= n / 3;
+            tracing::debug!(
+                percent,
+                footprint,
+                first_hit_percent = first_hit * 100 / n,
+                clear_of_cell,
+                "scene 4: box placement candidate"
+            );
+            if late && clear_of_cell {
+                perception_checks += 1;
+                // Where the robot will about be when the watcher has seen the box and the
+                // stop has taken effect.
+                let stop_at = (n as f64 * (APPEAR_FRACTION + 0.15)) as usize;
+                let stop = samples[stop_at.min(first_hit)];
+                if self.replannable(&object, stop, samples[n - 1])? {
+                    return Ok(object);
+                }
+            }
+        }
+        Err(LiveError::Plan(
+            "scene 4: no place on the path for the appearing box (see Placement::place)".into(),
+        ))
+    }
+
+    /// Whether, with `object` in view from `stop` (where the robot will about have stopped),
+    /// the perceived scene leaves `stop` and `goal` free and a path between them exists.
+    fn replannable(&self, object: &Object, stop: Joints, goal: Joints) -> Result<bool> {
+        let mut seen = self.eyes.cell.clone();
+        seen.objects.push(object.clone());
+        let look = self.eyes.look(
+            "scene4-placement",
+            self.seed,
+            &seen,
+            &stop,
+            &mut self.memory.clone(),
+        )?;
+        let free = look.world.is_free(&stop) && look.world.is_free(&goal);
+        let path = free
+            && pipeline::plan_motion(
+                &look.world,
+                self.arm,
+                &stop,
+                &Goal::Joints(goal),
+                self.motion,
+            )
+            .is_ok();
+        tracing::debug!(free, path, "scene 4: a replan with the box in view");
+        Ok(path)
+    }
+}
+
+/// Horizontal gap between an object standing on the table and scene 4's upright box of
+/// `footprint` (square), metres; negative when their footprints overlap. Objects other than
+/// upright cylinders and boxes count by their bounding circle.
+fn footprint_gap(other: &Object, new_box: &Object, footprint: f64) -> f64 {
+    let radius = match &other.shape {
+        Shape::Cylinder { radius, .. } => *radius,
+        Shape::Box { size } => 0.5 * size.truncate().length(),
+        Shape::Sphere { radius } => *radius,
+        _ => 0.3,
+    };
+    let d = (other.pose.translation - new_box.pose.translation).truncate();
+    let half = 0.5 * footprint;
+    let outside = glam::DVec2::new((d.x.abs() - half).max(0.0), (d.y.abs() - half).max(0.0));
+    outside.length() - radius
+}
+
+/// The object that appears mid-motion in scene 4: a box standing on the table under `at`
+/// (a TCP position of the remaining path), tall enough to reach it.
+pub fn appearing_object(at: DVec3, footprint: f64) -> Object {
+    let table_top = -0.01;
+    let height = (at.z - table_top + 0.05).clamp(0.08, 0.5);
+    Object {
+        name: "new_box".into(),
+        shape: Shape::Box {
+            size: DVec3::new(footprint, footprint, height),
+        },
+        pose: Pose::from_translation(DVec3::new(at.x, at.y, table_top + height / 2.0)),
+        label: Some("unknown".into()),
+        color: Some([60, 170, 70]),
+    }
+}
+

@@ -1,0 +1,166 @@
+//! The rig of the loop's tests: the simulated controller on loopback with the ground truth
+//! loaded (a contact is a protective stop and counted), the simulated camera at the arm's
+//! actual joints, and a contact counter for scripted (moving) objects, which the simulator's
+//! static ground truth cannot hold.
+
+#![allow(dead_code)]
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use evade_camera::scenario::default_camera;
+use evade_camera::sim_source::{ScriptedObject, SimCamera, SimCameraConfig};
+use evade_camera::CameraInfo;
+use evade_geometry::{RobotBody, Scene};
+use evade_kinematics::{Arm, Joints};
+use evade_live::stages::MotionConfig;
+use evade_live::{Clock, LiveConfig, LiveInputs, LiveOutcome, run_live};
+use evade_planner::{Goal, Trajectory};
+use evade_ur::execute::{Endpoints, ExecuteOptions, Method, RobotLink};
+use evade_ur::script::{ServojLayout, ServojParams};
+use evade_vision::PerceptionConfig;
+
+pub struct Rig {
+    pub handle: evade_ursim::Handle,
+    pub link: RobotLink,
+    pub endpoints: Endpoints,
+    pub arm: Arm,
+    pub body: RobotBody,
+    pub clock: Clock,
+}
+
+/// Starts the simulator with `truth` as its ground truth and the arm at the truth's start.
+pub fn rig(truth: &Scene) -> Rig {
+    let config = evade_ursim::Config::for_tests().with_scene(truth.clone());
+    let handle = evade_ursim::run(config, evade_ursim::Shutdown::new()).expect("simulator");
+    let p = handle.ports();
+    let endpoints = Endpoints {
+        rtde: p.rtde,
+        script: p.primary,
+        dashboard: Some(p.dashboard),
+    };
+    let link = RobotLink::connect(&endpoints, ServojLayout::default(), Duration::from_secs(5))
+        .expect("connect");
+    Rig {
+        handle,
+        link,
+        endpoints,
+        arm: Arm::new(truth.robot.model.clone(), truth.robot.tcp),
+        body: RobotBody::from_spec(&truth.robot).expect("body"),
+        clock: Clock::start(),
+    }
+}
+
+/// Quarter-resolution frames (240 × 135) keep the tests quick on two cores.
+pub fn test_camera() -> CameraInfo {
+    default_camera(true).half().half()
+}
+
+/// The simulated camera on `cell` + `script` at `rate_hz`, joints over RTDE.
+pub fn camera(rig: &Rig, cell: &Scene, script: Vec<ScriptedObject>, rate_hz: f64) -> SimCamera {
+    let mut config = SimCameraConfig::new(test_camera());
+    config.rate_hz = rate_hz;
+    let reader = evade_live::history::rtde_joint_reader(rig.endpoints.rtde).expect("reader");
+    SimCamera::start(cell.clone(), script, config, rig.clock.origin(), reader).expect("camera")
+}
+
+/// Loop settings for tests: the documented defaults, but a camera stall only after 20 frame
+/// periods (the test machine is loaded by other builds; the stall rule has its own test).
+pub fn test_config() -> LiveConfig {
+    LiveConfig {
+        stall_periods: 20.0,
+        cnn: false,
+        keep_last_frame: false,
+        ..LiveConfig::default()
+    }
+}
+
+/// Runs the loop on the rig towards `goal`.
+pub fn run(
+    rig: &mut Rig,
+    cell: &Scene,
+    source: &mut dyn evade_camera::FrameSource,
+    goal: Joints,
+    config: &LiveConfig,
+    first: Option<(Trajectory, Vec<Joints>)>,
+) -> LiveOutcome {
+    let motion = MotionConfig::default();
+    let perception = PerceptionConfig::default();
+    let method = Method::Servoj {
+        params: ServojParams::default(),
+    };
+    let execute = ExecuteOptions::default();
+    let inputs = LiveInputs {
+        cell,
+        arm: &rig.arm,
+        body: &rig.body,
+        motion: &motion,
+        perception: &perception,
+        segmenter: None,
+        method: &method,
+        execute: &execute,
+        endpoints: &rig.endpoints,
+        clock: rig.clock,
+        first,
+    };
+    run_live(&mut rig.link, source, &Goal::Joints(goal), &inputs, config).expect("the loop")
+}
+
+/// Counts contacts of the simulated arm with scripted objects (sampled every 2 ms on the
+/// rig's clock), apart by whether the arm was moving.
+pub struct ScriptContacts {
+    stop: Arc<AtomicBool>,
+    counts: Arc<Mutex<(u64, u64)>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl ScriptContacts {
+    pub fn start(rig: &Rig, cell: &Scene, script: Vec<ScriptedObject>) -> ScriptContacts {
+        let stop = Arc::new(AtomicBool::new(false));
+        let counts = Arc::new(Mutex::new((0u64, 0u64)));
+        let (st, c) = (stop.clone(), counts.clone());
+        let controller = rig.handle.controller().clone();
+        let clock = rig.clock;
+        let mut base = cell.clone();
+        base.objects.clear();
+        let thread = std::thread::spawn(move || {
+            let mut touching = false;
+            while !st.load(Ordering::Acquire) {
+                let t = clock.now();
+                let j = controller.status().snapshot.joints;
+                let mut scene = base.clone();
+                scene.objects = script.iter().filter_map(|s| s.at(t)).collect();
+                let hit = !scene.objects.is_empty()
+                    && evade_geometry::CollisionWorld::new(&scene)
+                        .map(|w| w.check(&j.q).is_some())
+                        .unwrap_or(false);
+                if hit && !touching {
+                    let moving = j.qd.iter().any(|v| v.abs() > 1e-3);
+                    let mut c = c.lock().unwrap();
+                    if moving {
+                        c.0 += 1;
+                    } else {
+                        c.1 += 1;
+                    }
+                }
+                touching = hit;
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        });
+        ScriptContacts {
+            stop,
+            counts,
+            thread: Some(thread),
+        }
+    }
+
+    /// (contacts while the arm moved, contacts with the arm at rest).
+    pub fn finish(mut self) -> (u64, u64) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            t.join().unwrap();
+        }
+        *self.counts.lock().unwrap()
+    }
+}

@@ -1,0 +1,185 @@
+//! The loop against the simulated controller with the ground truth loaded.
+
+mod common;
+
+use common::*;
+use evade_camera::scenario::validation_1;
+use evade_camera::sim_source::ScriptedObject;
+use evade_geometry::{Object, Shape};
+use evade_kinematics::Pose;
+use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
+use evade_live::stages::{self, MotionConfig};
+use evade_live::{Ending, EventKind};
+use evade_planner::Goal;
+use evade_vision::memory::{MemoryConfig, SceneMemory};
+use glam::DVec3;
+
+/// The demo's scene 4 event: a box put down on the remaining path while the arm moves. The
+/// box is in the simulator's ground truth from the start (a late stop is a protective stop);
+/// the camera sees it from a scripted time on. The loop stops, replans from rest, finishes.
+#[test]
+fn a_box_put_on_the_path_mid_motion_stops_replans_and_finishes() {
+    let truth = validation_1();
+    let start = truth.start.unwrap();
+    let goal = truth.goal.unwrap();
+    let camera = test_camera();
+    let motion = MotionConfig::default();
+    // The first plan on a one-shot frame, and the box placed on it (the demo's placement).
+    let arm = evade_kinematics::Arm::new(truth.robot.model.clone(), truth.robot.tcp);
+    let body = evade_geometry::RobotBody::from_spec(&truth.robot).unwrap();
+    let eyes = Eyes::new(&truth, &camera, &body, None, motion.padding);
+    let mut memory = SceneMemory::new(MemoryConfig::default());
+    let first = eyes.look("first", 1, &truth, &start, &mut memory).unwrap();
+    let planned = stages::plan_motion(&first.world, &arm, &start, &Goal::Joints(goal), &motion)
+        .unwrap();
+    let placement = Placement {
+        eyes: &eyes,
+        arm: &arm,
+        motion: &motion,
+        seed: 1,
+        memory: &memory,
+    };
+    let object = placement.place(&planned.trajectory.q).expect("a place for the box");
+    let mut physical = truth.clone();
+    physical.objects.push(object.clone());
+    let mut rig = rig(&physical);
+    // Seen from shortly after the motion starts (two frames and a validation in).
+    let appear = 0.3 + planned.trajectory.duration() * APPEAR_FRACTION;
+    let script = vec![ScriptedObject {
+        object,
+        appear_s: appear,
+        leave_s: None,
+        velocity: DVec3::ZERO,
+    }];
+    let mut cam = camera_of(&rig, &truth, script, 15.0);
+    let outcome = run(
+        &mut rig,
+        &truth,
+        &mut cam,
+        goal,
+        &test_config(),
+        Some((planned.trajectory.clone(), planned.plan.path.waypoints.clone())),
+    );
+    drop(cam);
+    let collisions = rig.handle.controller().collisions();
+    let stops = outcome
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Stop { .. }))
+        .count();
+    for e in &outcome.events {
+        eprintln!("{:.3} {:?}", e.t, e.kind);
+    }
+    if outcome.ending != Ending::GoalReached {
+        for l in rig.handle.controller().log().iter().rev().take(20) {
+            eprintln!("controller: {l:?}");
+        }
+    }
+    assert_eq!(outcome.ending, Ending::GoalReached, "{:?}", outcome.events);
+    assert!(stops >= 1, "the box never stopped the arm");
+    assert!(outcome.sent.len() >= 2, "no replan");
+    assert_eq!(collisions, 0);
+    rig.handle.stop();
+}
+
+fn camera_of(
+    rig: &Rig,
+    cell: &evade_geometry::Scene,
+    script: Vec<ScriptedObject>,
+    rate: f64,
+) -> evade_camera::sim_source::SimCamera {
+    camera(rig, cell, script, rate)
+}
+
+/// A forearm-sized cylinder (r 4.5 cm, 30 cm) crossing the cell on a seeded random line at
+/// 0.25–1 m/s that misses the arm at its start and goal: no contact while the arm moves.
+#[test]
+fn a_moving_forearm_never_touches_the_moving_arm() {
+    use rand::{Rng, SeedableRng};
+    let runs: u64 = std::env::var("EVADE_MOVING_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
+    let cell = validation_1();
+    let start = cell.start.unwrap();
+    let goal = cell.goal.unwrap();
+    let body = evade_geometry::RobotBody::from_spec(&cell.robot).unwrap();
+    let (mut reached, mut safe_stops, mut at_rest_contacts) = (0, 0, 0);
+    for seed in 0..runs {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let (radius, height) = (0.045, 0.30);
+        let table_top = -0.01;
+        // A line through a point of the arm's working area, in a random horizontal direction.
+        let (object, velocity, appear_s, leave_s) = loop {
+            let through = DVec3::new(rng.random_range(-0.35..0.35), rng.random_range(0.05..0.45), 0.0);
+            let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+            let dir = DVec3::new(angle.cos(), angle.sin(), 0.0);
+            let speed = rng.random_range(0.25..1.0);
+            let from = through - dir * 0.8;
+            let from = DVec3::new(from.x, from.y, table_top + height / 2.0);
+            let object = Object {
+                name: "forearm".into(),
+                shape: Shape::Cylinder { radius, height },
+                pose: Pose::from_translation(from),
+                label: Some("unknown".into()),
+                color: Some([70, 110, 200]),
+            };
+            // Misses the arm at start and goal (5 cm to spare along the whole line).
+            let mut clear = true;
+            for q in [start, goal] {
+                for s in body.spheres_at(&q) {
+                    let rel = s.center - from;
+                    let along = rel.dot(dir).clamp(0.0, 1.6);
+                    let closest = from + dir * along;
+                    let horizontal = (s.center - closest).truncate().length();
+                    let top = table_top + height;
+                    if horizontal < radius + s.radius + 0.05 && s.center.z - s.radius < top + 0.05 {
+                        clear = false;
+                    }
+                }
+            }
+            if clear {
+                let appear_s = rng.random_range(0.3..1.5);
+                break (object, dir * speed, appear_s, appear_s + 1.6 / speed);
+            }
+        };
+        let script = vec![ScriptedObject {
+            object,
+            appear_s,
+            leave_s: Some(leave_s),
+            velocity,
+        }];
+        let mut rig = rig(&cell);
+        let contacts = ScriptContacts::start(&rig, &cell, script.clone());
+        let mut cam = camera_of(&rig, &cell, script, 15.0);
+        let outcome = run(&mut rig, &cell, &mut cam, goal, &test_config(), None);
+        // Let the object finish its crossing past an arm at rest.
+        while rig.clock.now() < leave_s {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        drop(cam);
+        let (moving, resting) = contacts.finish();
+        let stops = outcome
+            .events
+            .iter()
+            .filter(|e| matches!(e.kind, EventKind::Stop { .. }))
+            .count();
+        eprintln!(
+            "seed {seed}: speed {:.2} m/s, {:?}, {stops} stops, contacts moving {moving} / at rest {resting}",
+            velocity.length(),
+            outcome.ending
+        );
+        assert_eq!(moving, 0, "seed {seed}: contact while the arm moved: {:?}", outcome.events);
+        assert_eq!(rig.handle.controller().collisions(), 0, "seed {seed}: the static cell was hit");
+        match outcome.ending {
+            Ending::GoalReached => reached += 1,
+            Ending::GaveUp(_) => safe_stops += 1,
+            Ending::Failed(e) => panic!("seed {seed}: {e}"),
+        }
+        at_rest_contacts += resting;
+        rig.handle.stop();
+    }
+    eprintln!(
+        "moving forearm, {runs} runs: goal reached {reached}, safe stop {safe_stops}; contacts while moving 0, with the arm at rest {at_rest_contacts}"
+    );
+}
