@@ -119,7 +119,10 @@ pub fn check_world(
     let spheres = body.spheres_at(at);
     for (k, tracked) in obstacles.iter().enumerate() {
         let name = format!("{}_{}", tracked.obstacle.label.name(), k);
-        let mut object = tracked.obstacle.to_object(&name);
+        let Some(mut object) = clear_static_space(tracked.obstacle.to_object(&name), &scene.objects)
+        else {
+            continue;
+        };
         // `C` first, then the robot's own space out (with the grown cells: what remains
         // cannot touch the padded arm where the frame saw it), then `v·T`: an obstacle that
         // moves is a conflict even next to the arm.
@@ -131,6 +134,29 @@ pub fn check_world(
         scene.objects.push(object);
     }
     world(&scene, padding)
+}
+
+/// `object` less the voxel cells whose centres lie inside the static cell's boxes (the table
+/// holds no other obstacle; hidden space behind an object may reach into it). `None` when
+/// nothing is left.
+fn clear_static_space(mut object: Object, statics: &[Object]) -> Option<Object> {
+    if let Shape::Voxels { centers, .. } = &mut object.shape {
+        let pose = object.pose;
+        centers.retain(|c| {
+            let p = pose.transform_point(*c);
+            !statics.iter().any(|s| match &s.shape {
+                Shape::Box { size } => {
+                    let local = s.pose.inverse().transform_point(p);
+                    local.abs().cmplt(*size * 0.5).all()
+                }
+                _ => false,
+            })
+        });
+        if centers.is_empty() {
+            return None;
+        }
+    }
+    Some(object)
 }
 
 /// The part of an executing trajectory still ahead of the arm.

@@ -169,6 +169,15 @@ fn a_moving_forearm_never_touches_the_moving_arm() {
             velocity.length(),
             outcome.ending
         );
+        if !outcome.reached() {
+            for o in &outcome.obstacles {
+                let c = o.centers.clone().unwrap_or_default();
+                let lo = c.iter().fold([9.0f64; 3], |m, p| [m[0].min(p[0]), m[1].min(p[1]), m[2].min(p[2])]);
+                let hi = c.iter().fold([-9.0f64; 3], |m, p| [m[0].max(p[0]), m[1].max(p[1]), m[2].max(p[2])]);
+                let above = c.iter().filter(|p| p[2] > 0.005).count();
+                eprintln!("  left: {:?} {} cells ({above} above the table) {:?}..{:?}", o.label, c.len(), lo, hi);
+            }
+        }
         assert_eq!(moving, 0, "seed {seed}: contact while the arm moved: {:?}", outcome.events);
         assert_eq!(rig.handle.controller().collisions(), 0, "seed {seed}: the static cell was hit");
         match outcome.ending {

@@ -59,6 +59,22 @@ impl<'a> DepthView<'a> {
         }
     }
 
+    /// Whether `point_in_base` projects into the image onto a pixel without a depth reading
+    /// (the ray found no surface within the sensor's range).
+    pub fn no_reading(&self, point_in_base: DVec3) -> bool {
+        let p = self.depth_from_base.transform_point(point_in_base);
+        let Some([u, v]) = self.frame.camera.project_depth(p) else {
+            return false;
+        };
+        let depth = &self.frame.depth;
+        let (u, v) = (u.round(), v.round());
+        u >= 0.0
+            && v >= 0.0
+            && u < f64::from(depth.width)
+            && v < f64::from(depth.height)
+            && depth.metres(u as u32, v as u32).is_none()
+    }
+
     /// How `point_in_base` relates to the measured surface; `margin` (metres, along the
     /// optical axis) is how close counts as on the surface.
     pub fn visibility(&self, point_in_base: DVec3, margin: f64) -> Visibility {
@@ -310,6 +326,10 @@ pub struct WorldConfig {
     /// A remembered unknown cell is dropped when the robot's body (its spheres at the frame's
     /// joints, grown by this) holds it, metres.
     pub robot_clearance: f64,
+    /// A pixel without a depth reading clears the remembered cells on its ray: the sensor
+    /// returns nothing beyond its range (a Kinect v2 or the simulated camera looking past the
+    /// wall). Set it false for a sensor that also loses returns on dark or shiny surfaces.
+    pub no_return_clears: bool,
 }
 
 impl Default for WorldConfig {
@@ -321,6 +341,7 @@ impl Default for WorldConfig {
             speed_window: 0.25,
             centre_noise: 0.02,
             robot_clearance: 0.02,
+            no_return_clears: true,
         }
     }
 }
@@ -371,9 +392,10 @@ struct Track {
 ///   space is occupied).
 /// - Unknown space seen occupied stays occupied until a frame sees it **empty**: each
 ///   remembered unknown voxel cell is kept while later frames see it hidden (behind something
-///   nearer, behind the arm) or not at all (no depth, out of view), and dropped when a frame
-///   measures space beyond it (seen through) or measures a surface there that perception did
-///   not call an obstacle (the table where a box stood), or when the robot's body holds it.
+///   nearer, behind the arm) or not at all (out of view), and dropped when a frame measures
+///   space beyond it (seen through), finds no return on its ray (with
+///   [`WorldConfig::no_return_clears`]), or measures a surface there that perception did not
+///   call an obstacle (the table where a box stood), or when the robot's body holds it.
 /// - Known objects (the CNN's fits, [`WorldModel::adopt_known`]) are carried by a
 ///   [`SceneMemory`]: hidden ones are kept, seen-through ones forgotten.
 /// - Each obstacle is tracked by its centre from frame to frame (nearest centre of the same
@@ -448,6 +470,7 @@ impl WorldModel {
         let margin = self.config.memory.surface_margin;
         let clearance = self.config.robot_clearance;
         let mut carved = 0usize;
+        let mut unseen = 0usize;
         let mut kept_cells = Vec::new();
         for &(c, s) in &self.remembered {
             if now.contains(&key(c, s)) {
@@ -456,10 +479,18 @@ impl WorldModel {
             let in_robot = robot
                 .iter()
                 .any(|sp| (c - sp.center).length() < sp.radius + clearance + 0.5 * s);
-            let seen_empty = match view.visibility(c, margin) {
+            let visibility = view.visibility(c, margin);
+            let seen_empty = match visibility {
                 Visibility::Free | Visibility::Surface => true,
                 Visibility::Hidden | Visibility::Unknown => false,
             };
+            let seen_empty = seen_empty
+                || (visibility == Visibility::Unknown
+                    && self.config.no_return_clears
+                    && view.no_reading(c));
+            if visibility == Visibility::Unknown && !seen_empty {
+                unseen += 1;
+            }
             if in_robot || seen_empty {
                 carved += 1;
             } else {
@@ -468,6 +499,7 @@ impl WorldModel {
         }
         let obstacles = memory.obstacles.obstacles.clone();
         let remembered_cells = kept_cells.len();
+        tracing::debug!(remembered_cells, carved, unseen, "world model: remembered unknown space");
         let remembered_space = (!kept_cells.is_empty()).then(|| {
             let size = kept_cells.iter().map(|c| c.1).fold(0.0, f64::max);
             Obstacle::voxels(
