@@ -52,6 +52,7 @@
 
 #![deny(missing_docs)]
 
+pub mod contacts;
 pub mod history;
 pub mod latency;
 mod run;

@@ -23,6 +23,9 @@ use crate::stages::{self, MotionConfig};
 use crate::watch::{Margin, RestOfPath, check_world, first_conflict};
 use crate::{Clock, LiveError};
 
+/// How long the loop waits for its first usable frame before it calls the camera stalled, s.
+pub const STARTUP_S: f64 = 5.0;
+
 /// Settings of the loop.
 #[derive(Clone, Debug)]
 pub struct LiveConfig {
@@ -47,6 +50,8 @@ pub struct LiveConfig {
     pub rest_speed: f64,
     /// Frames fused before the first plan.
     pub frames_before_plan: u64,
+    /// With the CNN: the first plan waits (at most 10 s) for its first known-object fits.
+    pub cnn_before_first_plan: bool,
     /// Run the CNN (when a segmenter is given) on the newest frame whenever it is free.
     pub cnn: bool,
     /// The world model's settings.
@@ -68,6 +73,7 @@ impl Default for LiveConfig {
             rtde_stale: Duration::from_millis(250),
             rest_speed: 2e-3,
             frames_before_plan: 2,
+            cnn_before_first_plan: false,
             cnn: true,
             world: WorldConfig::default(),
             keep_last_frame: true,
@@ -507,23 +513,40 @@ struct Executed {
 struct PlanWorld<'a> {
     inputs: &'a LiveInputs<'a>,
     margin: Margin,
+    clearance: f64,
     period: f64,
 }
 
+/// The worlds of one snapshot to plan in: with the plan clearance, and without it (when the
+/// arm or its goal stands closer than the clearance to something).
+struct Worlds {
+    clear: CollisionWorld,
+    tight: CollisionWorld,
+}
+
 impl PlanWorld<'_> {
-    fn world(&self, tracked: &[TrackedObstacle], at: &Joints, age: f64) -> Result<CollisionWorld, LiveError> {
+    fn world(&self, tracked: &[TrackedObstacle], at: &Joints, age: f64) -> Result<Worlds, LiveError> {
         let model = &self.inputs.arm.model;
         let fastest = model.max_speed.map(|v| v * self.inputs.motion.speed_scale);
         let horizon = self.margin.horizon(age, self.period, &fastest);
-        check_world(
-            self.inputs.cell,
-            tracked,
-            self.inputs.body,
-            at,
-            self.inputs.motion.padding,
-            &self.margin,
-            horizon,
-        )
+        let build = |margin: &Margin| {
+            check_world(
+                self.inputs.cell,
+                tracked,
+                self.inputs.body,
+                at,
+                self.inputs.motion.padding,
+                margin,
+                horizon,
+            )
+        };
+        Ok(Worlds {
+            clear: build(&Margin {
+                constant: self.margin.constant + self.clearance,
+                ..self.margin
+            })?,
+            tight: build(&self.margin)?,
+        })
     }
 }
 
@@ -533,7 +556,7 @@ fn wait_snapshot(
     after: u64,
     timeout: Duration,
     plan: &PlanWorld,
-) -> Option<(u64, Arc<CollisionWorld>)> {
+) -> Option<(u64, Arc<Worlds>)> {
     let deadline = std::time::Instant::now() + timeout;
     let mut guard = lock(&shared.snapshot);
     loop {
@@ -582,10 +605,8 @@ fn executor(
     let period_guess = Duration::from_secs(5);
     let plan_world = PlanWorld {
         inputs,
-        margin: Margin {
-            constant: config.margin.constant + config.plan_clearance,
-            ..config.margin
-        },
+        margin: config.margin,
+        clearance: config.plan_clearance,
         period,
     };
     // The first world: `frames_before_plan` frames fused.
@@ -607,6 +628,18 @@ fn executor(
                     sent,
                     reports,
                 });
+            }
+        }
+    }
+    if config.cnn_before_first_plan && config.cnn && inputs.segmenter.is_some() {
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while lock(&shared.counters).cnn_results == 0
+            && shared.fatal().is_none()
+            && std::time::Instant::now() < deadline
+        {
+            if let Some((v, w)) = wait_snapshot(shared, version, period_guess, &plan_world) {
+                version = v;
+                world = Some(w);
             }
         }
     }
@@ -640,7 +673,9 @@ fn executor(
         };
         let given = if attempt == 0 {
             inputs.first.as_ref().and_then(|(t, w)| {
-                let v = stages::validate(t.clone(), inputs.arm, &world).ok()?;
+                let v = stages::validate(t.clone(), inputs.arm, &world.clear)
+                    .or_else(|_| stages::validate(t.clone(), inputs.arm, &world.tight))
+                    .ok()?;
                 Some((t.clone(), w.clone(), v))
             })
         } else {
@@ -649,15 +684,19 @@ fn executor(
         attempt += 1;
         let planned = if let Some((trajectory, waypoints, v)) = given {
             Ok((trajectory, waypoints, 0.0, v))
-        } else if world.is_free(&q) {
-            stages::plan_motion(&world, inputs.arm, &q, &goal, &motion).and_then(|p| {
-                let v = stages::validate(p.trajectory.clone(), inputs.arm, &world)?;
-                Ok((p.trajectory, p.plan.path.waypoints, p.plan.stats.plan_us, v))
-            })
         } else {
-            Err(LiveError::Plan(
-                "the arm's own configuration is within an obstacle's margin".into(),
-            ))
+            let attempt_in = |w: &CollisionWorld| {
+                if !w.is_free(&q) {
+                    return Err(LiveError::Plan(
+                        "the arm's own configuration is within an obstacle's margin".into(),
+                    ));
+                }
+                stages::plan_motion(w, inputs.arm, &q, &goal, &motion).and_then(|p| {
+                    let v = stages::validate(p.trajectory.clone(), inputs.arm, w)?;
+                    Ok((p.trajectory, p.plan.path.waypoints, p.plan.stats.plan_us, v))
+                })
+            };
+            attempt_in(&world.clear).or_else(|_| attempt_in(&world.tight))
         };
         let (trajectory, waypoints, plan_us, validated) = match planned {
             Ok(p) => p,
@@ -828,7 +867,10 @@ fn frame_loop(
     let stall_limit = config.stall_periods * period;
     let static_cell = stages::static_objects(inputs.cell);
     let mut model = WorldModel::new(config.world);
+    // Until the first usable frame the stall limit is the startup allowance (the arm does not
+    // move before a plan, and a plan needs frames).
     let mut last_used = clock.now();
+    let mut first_used = false;
     let mut last_stamp = f64::NEG_INFINITY;
     let mut last_index: Option<u64> = None;
     let mut version = 0u64;
@@ -845,6 +887,7 @@ fn frame_loop(
             return Ok(());
         }
         let waited = clock.now() - last_used;
+        let stall_limit = if first_used { stall_limit } else { STARTUP_S };
         if waited > stall_limit {
             stop_now(stopper, GiveUp::CameraStalled {
                 seconds: waited,
@@ -974,7 +1017,10 @@ fn frame_loop(
             obstacles: update.obstacles.len(),
             horizon,
         });
-        last_used = received;
+        // The stall clock runs while the loop waits for the camera, not while it works on a
+        // frame (a slow frame shows in the frames' ages and so in the margin's `T`).
+        last_used = clock.now();
+        first_used = true;
         if cnn {
             *lock(&shared.cnn_slot) = Some((tf.frame.clone(), joints, tf.stamp));
             shared.cnn_cv.notify_one();

@@ -97,8 +97,8 @@ impl<'a> Eyes<'a> {
             &PerceptionConfig::default(),
         )?;
         let fused = memory.update(&frame, &perceived.obstacles);
-        // The world as the live loop plans in it: obstacles at rest grown by the margin's
-        // constant and the plan clearance.
+        // The world as the live loop plans in it first: obstacles at rest grown by the
+        // margin's constant and the plan clearance.
         let tracked: Vec<TrackedObstacle> = fused
             .obstacles
             .obstacles

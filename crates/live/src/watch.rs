@@ -46,7 +46,7 @@ pub struct Margin {
 impl Default for Margin {
     fn default() -> Margin {
         Margin {
-            constant: 0.01,
+            constant: 0.0,
             deceleration: 3.0,
         }
     }

@@ -6,7 +6,9 @@
 //! loaded** (any contact raises a protective stop and counts as a collision), renders the
 //! camera frame at the robot's actual joints (read over RTDE), perceives, plans in the
 //! perceived scene, validates, executes over RTDE/URScript with monitoring, and writes
-//! `report/index.html` + `report/summary.json`.
+//! `report/index.html` + `report/summary.json`. Scenes 4 and 5 (an object appears on the
+//! path; an object crosses it) run through the live loop (`evade_live::run_live`), whose
+//! timeline (first sightings, stops, replans) goes into the report's notes.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -17,8 +19,9 @@ use clap::Args;
 use evade_camera::scenario::{
     default_camera, render_scene, validation_1, validation_2, validation_3,
 };
+use evade_camera::sim_source::{ScriptedObject, SimCamera, SimCameraConfig};
 use evade_camera::{CameraInfo, Frame, RenderOptions};
-use evade_geometry::{CollisionWorld, Object, RobotBody, Scene, Shape};
+use evade_geometry::{Object, RobotBody, Scene, Shape};
 use evade_kinematics::{Arm, Joints, Pose};
 use evade_planner::Goal;
 use evade_report::{
@@ -29,7 +32,8 @@ use evade_seg::Segmenter;
 use evade_ur::execute::{Endpoints, ExecuteOptions, ExecutionReport, Method, RobotLink};
 use evade_ur::script::{ServojLayout, ServojParams};
 use evade_vision::PerceptionConfig;
-use evade_vision::memory::{MemoryConfig, MemoryUpdate, SceneMemory};
+use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
+use evade_vision::memory::{MemoryConfig, SceneMemory};
 use glam::{DMat3, DVec3};
 
 use crate::pipeline::{self, MotionConfig, Perceived};
@@ -52,8 +56,9 @@ pub struct DemoArgs {
     /// Seed of the camera noise and the planner.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Run only these scenes (comma separated: scene1,scene2,scene3,scene4). Default: all
-    /// four (scene4: an object appears mid-motion; evade stops and replans).
+    /// Run only these scenes (comma separated: scene1,…,scene5). Default: all five (scene4:
+    /// an object appears mid-motion; scene5: an object crosses the path; evade stops and
+    /// replans).
     #[arg(long, value_delimiter = ',')]
     pub scenes: Option<Vec<String>>,
 }
@@ -99,13 +104,18 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             "Reacting to change: validation 2, and a box is put down on the remaining path while the robot moves; evade stops and replans from where it stopped.",
             validation_2(),
         ),
+        (
+            "scene5",
+            "A moving obstacle: validation 1, and a forearm-sized cylinder crosses the path at 0.5 m/s while the robot moves; the live loop stops before it reaches the path, waits, replans and resumes.",
+            validation_1(),
+        ),
     ];
     if let Some(only) = &args.scenes
         && let Some(unknown) = only
             .iter()
             .find(|n| !scenes.iter().any(|(s, _, _)| s == *n))
     {
-        bail!("--scenes: unknown scene `{unknown}` (scene1, scene2, scene3, scene4)");
+        bail!("--scenes: unknown scene `{unknown}` (scene1, scene2, scene3, scene4, scene5)");
     }
     let scenes: Vec<(&str, &str, Scene)> = scenes
         .into_iter()
@@ -130,8 +140,13 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
         }
     );
     for (name, description, truth) in scenes {
-        let dynamic = name == "scene4";
-        let outcome = match run_scene(
+        let dynamic = match name {
+            "scene4" => Dynamic::AppearingBox,
+            "scene5" => Dynamic::MovingForearm,
+            _ => Dynamic::Static,
+        };
+        let mut live_latency = Vec::new();
+        let result = run_scene(
             name,
             description,
             &truth,
@@ -140,7 +155,18 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             segmenter.as_ref(),
             &motion,
             args.seed,
-        ) {
+            &mut live_latency,
+        );
+        if !live_latency.is_empty() {
+            println!(
+                "{name}: live loop latency per frame ({}; machine shared with other work):",
+                evade_live::latency::cpu_model()
+            );
+            for line in &live_latency {
+                println!("  {line}");
+            }
+        }
+        let outcome = match result {
             Ok(o) => o,
             Err(e) => {
                 eprintln!("{name}: FAILED: {e:#}");
@@ -303,215 +329,6 @@ fn to_report_image(image: &evade_camera::RgbImage) -> Result<evade_report::RgbIm
     .map_err(|e| anyhow!("{e}"))
 }
 
-/// Scene 4's box comes into the camera's view this fraction of the motion's duration in.
-const APPEAR_FRACTION: f64 = 0.10;
-
-/// Scene 4's simulated camera and the perception behind it: what the robot sees of a world
-/// with the arm at given joints, fused with the scene memory, as a collision world to plan in.
-struct Eyes<'a> {
-    /// The cell (its static structure and robot; its objects are what must be perceived).
-    cell: &'a Scene,
-    static_cell: Vec<Object>,
-    camera: &'a CameraInfo,
-    body: &'a RobotBody,
-    segmenter: Option<&'a Segmenter>,
-    padding: f64,
-}
-
-/// What one [`Eyes::look`] gave.
-struct Look {
-    frame: Frame,
-    perceived: Perceived,
-    fused: MemoryUpdate,
-    world: CollisionWorld,
-}
-
-impl<'a> Eyes<'a> {
-    fn new(
-        cell: &'a Scene,
-        camera: &'a CameraInfo,
-        body: &'a RobotBody,
-        segmenter: Option<&'a Segmenter>,
-        padding: f64,
-    ) -> Eyes<'a> {
-        Eyes {
-            cell,
-            static_cell: pipeline::static_objects(cell),
-            camera,
-            body,
-            segmenter,
-            padding,
-        }
-    }
-
-    /// Renders `seen` with the arm at `q` (camera noise seeded by `seed`), perceives, fuses
-    /// the obstacles with `memory` and builds the padded collision world.
-    fn look(
-        &self,
-        name: &str,
-        seed: u64,
-        seen: &Scene,
-        q: &Joints,
-        memory: &mut SceneMemory,
-    ) -> Result<Look> {
-        let (frame, _) = render_scene(
-            name,
-            Some(seed),
-            seen,
-            q,
-            self.camera,
-            &RenderOptions::kinect_v2(seed),
-        );
-        let perceived = pipeline::perceive(
-            &frame,
-            q,
-            self.body,
-            &self.static_cell,
-            self.segmenter,
-            &PerceptionConfig::default(),
-        )?;
-        let fused = memory.update(&frame, &perceived.obstacles);
-        let scene =
-            pipeline::planning_scene(self.cell, &fused.obstacles, self.body, q, self.padding);
-        let world = pipeline::world(&scene, self.padding)?;
-        Ok(Look {
-            frame,
-            perceived,
-            fused,
-            world,
-        })
-    }
-}
-
-/// What scene 4's box placement needs to try a place: the cell, the arm, and the camera and
-/// perception that will look at it.
-struct Placement<'a> {
-    eyes: &'a Eyes<'a>,
-    arm: &'a Arm,
-    motion: &'a MotionConfig,
-    seed: u64,
-    memory: &'a SceneMemory,
-}
-
-impl Placement<'_> {
-    /// Scene 4's box: under the path's TCP somewhere from 30 % to 90 % along the path, at the
-    /// first place where the path does not touch it before a third of the way (so that a watcher
-    /// has time to see it and stop), apart from the cell's other objects, and where the
-    /// camera's view of it from where the robot will have stopped still allows a replan:
-    /// perception treats the space behind a new object as occupied, and a goal hidden behind
-    /// the box cannot be certified (evade would rightly refuse to move there). That check runs
-    /// the real thing: render the camera with the box, perceive, build the planning scene,
-    /// plan.
-    fn place(&self, samples: &[Joints]) -> Result<Object> {
-        let n = samples.len();
-        let cell = self.eyes.cell;
-        let statics = &self.eyes.static_cell;
-        let candidates = (30..=90)
-            .step_by(5)
-            .flat_map(|percent| [(percent, 0.10), (percent, 0.07)]);
-        // The perception check costs a render and a perception each: only a few.
-        let mut perception_checks = 0;
-        for (percent, footprint) in candidates {
-            if perception_checks == 8 {
-                break;
-            }
-            let tcp = self.arm.fk(&samples[n * percent / 100]).translation;
-            let object = appearing_object(tcp, footprint);
-            // The cell's structure (the scene's allowed contacts name it) and the box alone.
-            let mut alone = cell.clone();
-            alone.objects = statics.clone();
-            alone.objects.push(object.clone());
-            let world = pipeline::world(&alone, 0.0)?;
-            let Some(first_hit) = samples.iter().position(|q| !world.is_free(q)) else {
-                continue;
-            };
-            // Apart from the objects standing on the table (not overlapping them).
-            let clear_of_cell = cell
-                .objects
-                .iter()
-                .filter(|o| !statics.iter().any(|s| s.name == o.name))
-                .all(|o| footprint_gap(o, &object, footprint) > 0.01);
-            let late = first_hit >= n / 3;
-            tracing::debug!(
-                percent,
-                footprint,
-                first_hit_percent = first_hit * 100 / n,
-                clear_of_cell,
-                "scene 4: box placement candidate"
-            );
-            if late && clear_of_cell {
-                perception_checks += 1;
-                // Where the robot will about be when the watcher has seen the box and the
-                // stop has taken effect.
-                let stop_at = (n as f64 * (APPEAR_FRACTION + 0.15)) as usize;
-                let stop = samples[stop_at.min(first_hit)];
-                if self.replannable(&object, stop, samples[n - 1])? {
-                    return Ok(object);
-                }
-            }
-        }
-        bail!("scene 4: no place on the path for the appearing box (see Placement::place)")
-    }
-
-    /// Whether, with `object` in view from `stop` (where the robot will about have stopped),
-    /// the perceived scene leaves `stop` and `goal` free and a path between them exists.
-    fn replannable(&self, object: &Object, stop: Joints, goal: Joints) -> Result<bool> {
-        let mut seen = self.eyes.cell.clone();
-        seen.objects.push(object.clone());
-        let look = self.eyes.look(
-            "scene4-placement",
-            self.seed,
-            &seen,
-            &stop,
-            &mut self.memory.clone(),
-        )?;
-        let free = look.world.is_free(&stop) && look.world.is_free(&goal);
-        let path = free
-            && pipeline::plan_motion(
-                &look.world,
-                self.arm,
-                &stop,
-                &Goal::Joints(goal),
-                self.motion,
-            )
-            .is_ok();
-        tracing::debug!(free, path, "scene 4: a replan with the box in view");
-        Ok(path)
-    }
-}
-
-/// Horizontal gap between an object standing on the table and scene 4's upright box of
-/// `footprint` (square), metres; negative when their footprints overlap. Objects other than
-/// upright cylinders and boxes count by their bounding circle.
-fn footprint_gap(other: &Object, new_box: &Object, footprint: f64) -> f64 {
-    let radius = match &other.shape {
-        Shape::Cylinder { radius, .. } => *radius,
-        Shape::Box { size } => 0.5 * size.truncate().length(),
-        Shape::Sphere { radius } => *radius,
-        _ => 0.3,
-    };
-    let d = (other.pose.translation - new_box.pose.translation).truncate();
-    let half = 0.5 * footprint;
-    let outside = glam::DVec2::new((d.x.abs() - half).max(0.0), (d.y.abs() - half).max(0.0));
-    outside.length() - radius
-}
-
-/// The object that appears mid-motion in scene 4: a box standing on the table under `at`
-/// (a TCP position of the remaining path), tall enough to reach it.
-fn appearing_object(at: DVec3, footprint: f64) -> Object {
-    let table_top = -0.01;
-    let height = (at.z - table_top + 0.05).clamp(0.08, 0.5);
-    Object {
-        name: "new_box".into(),
-        shape: Shape::Box {
-            size: DVec3::new(footprint, footprint, height),
-        },
-        pose: Pose::from_translation(DVec3::new(at.x, at.y, table_top + height / 2.0)),
-        label: Some("unknown".into()),
-        color: Some([60, 170, 70]),
-    }
-}
-
 struct Sim {
     handle: evade_ursim::Handle,
     link: RobotLink,
@@ -553,11 +370,12 @@ fn run_scene(
     name: &str,
     description: &str,
     truth: &Scene,
-    dynamic: bool,
+    dynamic: Dynamic,
     camera: &CameraInfo,
     segmenter: Option<&Segmenter>,
     motion: &MotionConfig,
     seed: u64,
+    live_latency: &mut Vec<String>,
 ) -> Result<SceneOutcome> {
     let start = truth.start.ok_or_else(|| anyhow!("scene has no start"))?;
     let goal = truth.goal.ok_or_else(|| anyhow!("scene has no goal"))?;
@@ -569,7 +387,6 @@ fn run_scene(
     // along) but the camera only sees it once the robot has moved: place it where the first
     // plan passes late.
     let mut physical = truth.clone();
-    let mut appearing: Option<Object> = None;
 
     // 1. Capture at the robot's actual joints.
     let mut sim = start_sim(truth, &start)?;
@@ -635,74 +452,91 @@ fn run_scene(
     let mut memory = SceneMemory::new(MemoryConfig::default());
     memory.update(&frame, &perceived.obstacles);
     let mut figures = Vec::new();
-    let eyes = Eyes::new(truth, camera, &body, segmenter, motion.padding);
-    if dynamic {
-        let placement = Placement {
-            eyes: &eyes,
-            arm: &arm,
-            motion,
-            seed,
-            memory: &memory,
-        };
-        // The scene is built for the path: when this path leaves no place where the box
-        // blocks it late and still allows a replan (see `Placement::place`), the scene takes
-        // the path of the next planner seeds.
-        let mut placed = placement.place(&planned.trajectory.q);
-        for attempt in 1..=4u64 {
-            if placed.is_ok() {
-                break;
-            }
-            let other = MotionConfig {
-                seed: motion.seed.wrapping_add(attempt),
-                ..motion.clone()
+    let mut script: Vec<ScriptedObject> = Vec::new();
+    match dynamic {
+        Dynamic::Static => {}
+        Dynamic::AppearingBox => {
+            let eyes = Eyes::new(truth, camera, &body, segmenter, motion.padding);
+            let placement = Placement {
+                eyes: &eyes,
+                arm: &arm,
+                motion,
+                seed,
+                memory: &memory,
             };
-            planned = pipeline::plan_motion(&world, &arm, &q_now, &Goal::Joints(goal), &other)?;
-            validated = pipeline::validate(planned.trajectory.clone(), &arm, &world)?;
-            placed = placement.place(&planned.trajectory.q);
-            if placed.is_ok() {
-                notes.push(format!(
-                    "scene built on the path of planner seed {} (the first seeds' paths left no place for the box)",
-                    other.seed
-                ));
+            // The scene is built for the path: when this path leaves no place where the box
+            // blocks it late and still allows a replan (see `Placement::place`), the scene
+            // takes the path of the next planner seeds.
+            let mut placed = placement.place(&planned.trajectory.q);
+            for attempt in 1..=4u64 {
+                if placed.is_ok() {
+                    break;
+                }
+                let other = MotionConfig {
+                    seed: motion.seed.wrapping_add(attempt),
+                    ..motion.clone()
+                };
+                planned =
+                    pipeline::plan_motion(&world, &arm, &q_now, &Goal::Joints(goal), &other)?;
+                validated = pipeline::validate(planned.trajectory.clone(), &arm, &world)?;
+                placed = placement.place(&planned.trajectory.q);
+                if placed.is_ok() {
+                    notes.push(format!(
+                        "scene built on the path of planner seed {} (the first seeds' paths left no place for the box)",
+                        other.seed
+                    ));
+                }
             }
+            let object = placed?;
+            physical.objects.push(object.clone());
+            // Seen from shortly after the motion starts (the loop's first frames and a
+            // validation in); physically there from the start.
+            script.push(ScriptedObject {
+                object,
+                appear_s: 0.3 + planned.trajectory.duration() * APPEAR_FRACTION,
+                leave_s: None,
+                velocity: DVec3::ZERO,
+            });
+            // Restart the simulator with the box physically present.
+            drop(sim);
+            sim = start_sim(&physical, &q_now)?;
         }
-        let object = placed?;
-        physical.objects.push(object.clone());
-        appearing = Some(object);
-        // Restart the simulator with the box physically present.
-        drop(sim);
-        sim = start_sim(&physical, &q_now)?;
+        Dynamic::MovingForearm => {
+            script.push(crossing_forearm(&arm, &planned.trajectory));
+        }
     }
 
-    // 6. Execute (scene 4: watch for the box and replan).
-    let exec = if let Some(object) = &appearing {
-        execute_with_replanning(
-            &mut sim,
-            &eyes,
-            object,
-            &arm,
-            motion,
-            seed,
-            &validated,
-            &planned.plan.path.waypoints,
-            memory,
-            &mut notes,
-            &mut figures,
-        )?
-    } else {
+    // 6. Execute (scenes 4 and 5: the live loop watches every frame, stops and replans).
+    let exec = if script.is_empty() {
         let report = pipeline::execute(
             &mut sim.link,
             &validated,
             &servoj_method(),
             &ExecuteOptions::default(),
         );
-        Executed::new(report, false, planned.trajectory.clone())
+        Executed::new(report.map_err(anyhow::Error::from), false, planned.trajectory.clone())
+    } else {
+        live_execute(
+            &mut sim,
+            truth,
+            script,
+            &arm,
+            &body,
+            motion,
+            segmenter,
+            camera,
+            (&planned.trajectory, &planned.plan.path.waypoints),
+            &mut notes,
+            &mut figures,
+            live_latency,
+        )?
     };
     let collisions = sim.handle.controller().collisions();
     if let Some(e) = &exec.error {
         notes.push(format!("execution: {e}"));
     }
     let executed = exec.report.is_some();
+    let collisions = collisions + exec.script_contacts_moving;
     let passed = executed && collisions == 0 && found.is_empty();
     let summary = SceneSummary {
         name: name.into(),
@@ -869,27 +703,17 @@ impl Executed {
                 replanned,
                 trajectory,
                 error: None,
+                script_contacts_moving: 0,
             },
             Err(e) => Executed {
                 report: None,
                 replanned,
                 trajectory,
                 error: Some(format!("{e:#}")),
+                script_contacts_moving: 0,
             },
         }
     }
-}
-
-/// Index of the trajectory sample nearest to `q` (joint distance).
-fn nearest_sample(samples: &[Joints], q: &Joints) -> usize {
-    samples
-        .iter()
-        .enumerate()
-        .min_by(|a, b| {
-            evade_kinematics::joint_distance(a.1, q)
-                .total_cmp(&evade_kinematics::joint_distance(b.1, q))
-        })
-        .map_or(0, |(i, _)| i)
 }
 
 struct Executed {
@@ -897,172 +721,185 @@ struct Executed {
     replanned: bool,
     trajectory: evade_planner::Trajectory,
     error: Option<String>,
+    /// Contacts with scripted objects while the arm moved (scene 5).
+    script_contacts_moving: u64,
 }
 
-/// Scene 4: execute while perceiving; once the new box is seen on the remaining path, stop
-/// the robot (dashboard `stop`, as an operator's PC would) and replan from where it stopped.
-///
-/// The watcher renders the camera at the simulator's actual joints (the simulated camera sees
-/// the real arm), perceives, and checks the rest of the trajectory (certified segment checks)
-/// against the newly perceived obstacles. The box is physically present in the simulator's
-/// ground truth from the start, so a late or missed stop shows up as a collision.
+/// Which kind of scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Dynamic {
+    /// Perceive once, plan, execute.
+    Static,
+    /// Scene 4: a box is put on the remaining path.
+    AppearingBox,
+    /// Scene 5: a forearm-sized cylinder crosses the path.
+    MovingForearm,
+}
+
+/// Scene 5's forearm: an upright cylinder (r 4.5 cm, 30 cm) standing on the table that
+/// crosses the first plan's TCP path at its middle, at 0.5 m/s, perpendicular to the TCP's
+/// horizontal direction there, arriving when the arm would be there.
+fn crossing_forearm(arm: &Arm, trajectory: &evade_planner::Trajectory) -> ScriptedObject {
+    let n = trajectory.q.len();
+    let mid = arm.fk(&trajectory.q[n / 2]).translation;
+    let ahead = arm.fk(&trajectory.q[(n / 2 + n / 20).min(n - 1)]).translation;
+    let along = (ahead - mid).truncate().normalize_or(glam::DVec2::X);
+    let across = DVec3::new(-along.y, along.x, 0.0);
+    let (radius, height, speed, run_up) = (0.045, 0.30, 0.5, 0.6);
+    let table_top = -0.01;
+    let crossing = DVec3::new(mid.x, mid.y, table_top + height / 2.0);
+    let at_mid = 0.3 + trajectory.t[n / 2];
+    let appear_s = (at_mid - run_up / speed).max(0.2);
+    let start = crossing - across * speed * (at_mid - appear_s);
+    ScriptedObject {
+        object: Object {
+            name: "forearm".into(),
+            shape: Shape::Cylinder { radius, height },
+            pose: Pose::from_translation(start),
+            label: Some("unknown".into()),
+            color: Some([70, 110, 200]),
+        },
+        appear_s,
+        leave_s: Some(appear_s + 2.0 * run_up / speed + 1.0),
+        velocity: across * speed,
+    }
+}
+
+/// Scenes 4 and 5: the live loop drives the arm (simulated camera at the arm's actual joints,
+/// label-free perception every frame, the CNN beside it), first trying `first` (re-validated
+/// against the loop's world), until the goal or a give-up; notes the timeline.
 #[allow(clippy::too_many_arguments)]
-fn execute_with_replanning(
+fn live_execute(
     sim: &mut Sim,
-    eyes: &Eyes,
-    object: &Object,
+    cell: &Scene,
+    script: Vec<ScriptedObject>,
     arm: &Arm,
+    body: &RobotBody,
     motion: &MotionConfig,
-    seed: u64,
-    first: &evade_ur::execute::ValidatedTrajectory,
-    waypoints: &[Joints],
-    memory: SceneMemory,
+    segmenter: Option<&Segmenter>,
+    camera: &CameraInfo,
+    first: (&evade_planner::Trajectory, &[Joints]),
     notes: &mut Vec<String>,
     figures: &mut Vec<Figure>,
+    live_latency: &mut Vec<String>,
 ) -> Result<Executed> {
-    use std::sync::atomic::{AtomicBool, Ordering};
-
-    let appear_after = first.trajectory().duration() * APPEAR_FRACTION;
-    let mut seen_world = eyes.cell.clone();
-    seen_world.objects.push(object.clone());
-    let stop_requested = AtomicBool::new(false);
-    let done = AtomicBool::new(false);
-    let controller = sim.handle.controller();
-    let dashboard_addr = sim.handle.ports().dashboard;
-    let samples = first.trajectory().q.clone();
-    // The trajectory passes through each path waypoint (at rest, rest-to-rest segments): the
-    // sample index of each, so that the rest of the path is "where the robot is, then the
-    // waypoints still ahead" — a few certified segment checks instead of thousands.
-    let waypoint_at: Vec<usize> = waypoints
+    let clock = evade_live::Clock::start();
+    let ports = sim.handle.ports();
+    let endpoints = Endpoints {
+        rtde: ports.rtde,
+        script: ports.primary,
+        dashboard: Some(ports.dashboard),
+    };
+    let controller = sim.handle.controller().clone();
+    let contacts = evade_live::contacts::ScriptContacts::start(
+        cell,
+        script.clone(),
+        clock,
+        Box::new(move || {
+            let j = controller.status().snapshot.joints;
+            Some((j.q, j.qd))
+        }),
+    )?;
+    // Half the report camera's resolution: each frame is rendered, perceived and checked
+    // within the frame period on two cores.
+    let mut camera_config = SimCameraConfig::new(camera.half());
+    camera_config.rate_hz = LIVE_RATE_HZ;
+    let reader = evade_live::history::rtde_joint_reader(endpoints.rtde)?;
+    let mut source = SimCamera::start(cell.clone(), script, camera_config, clock.origin(), reader)
+        .map_err(|e| anyhow!("sim camera: {e}"))?;
+    let perception = PerceptionConfig::default();
+    let method = servoj_method();
+    let execute = ExecuteOptions::default();
+    let inputs = evade_live::LiveInputs {
+        cell,
+        arm,
+        body,
+        motion,
+        perception: &perception,
+        segmenter,
+        method: &method,
+        execute: &execute,
+        endpoints: &endpoints,
+        clock,
+        first: Some((first.0.clone(), first.1.to_vec())),
+    };
+    let config = evade_live::LiveConfig {
+        cnn: segmenter.is_some(),
+        cnn_before_first_plan: segmenter.is_some(),
+        ..evade_live::LiveConfig::default()
+    };
+    let outcome = evade_live::run_live(&mut sim.link, &mut source, &Goal::Joints(first.0.q[first.0.q.len() - 1]), &inputs, &config)?;
+    drop(source);
+    let counts = contacts.finish();
+    for e in &outcome.events {
+        let line = match &e.kind {
+            evade_live::EventKind::FirstSeen { id, label, center } => format!(
+                "{:.2} s: obstacle {id} ({label}) first seen at [{:.2}, {:.2}, {:.2}]",
+                e.t, center[0], center[1], center[2]
+            ),
+            evade_live::EventKind::Sent {
+                plan_us,
+                path_length,
+                duration,
+                waypoints,
+            } => format!(
+                "{:.2} s: path sent ({} waypoints, {path_length:.2} rad, {duration:.2} s; planned in {plan_us:.0} µs)",
+                e.t,
+                waypoints.len()
+            ),
+            evade_live::EventKind::Stop {
+                frame,
+                latency,
+                reason,
+            } => format!(
+                "{:.2} s: stop (frame {frame}, {:.1} ms after its capture): {reason}",
+                e.t,
+                latency * 1e3
+            ),
+            evade_live::EventKind::AtRest { q } => format!(
+                "{:.2} s: at rest at {:?}",
+                e.t,
+                q.map(|v| (v * 1000.0).round() / 1000.0)
+            ),
+            evade_live::EventKind::PlanFailed { .. } => continue,
+            evade_live::EventKind::GoalReached => format!("{:.2} s: goal reached", e.t),
+            evade_live::EventKind::GaveUp { message } => format!("{:.2} s: {message}", e.t),
+        };
+        notes.push(format!("timeline: {line}"));
+    }
+    let failed_plans = outcome
+        .events
         .iter()
-        .map(|w| nearest_sample(&samples, w))
-        .collect();
-
-    let (first_result, watch_note) = std::thread::scope(|scope| {
-        let watcher = scope.spawn(|| -> Result<Option<String>> {
-            let mut watch_memory = memory.clone();
-            let t0 = Instant::now();
-            while !done.load(Ordering::Acquire) {
-                std::thread::sleep(Duration::from_millis(50));
-                if t0.elapsed().as_secs_f64() < appear_after {
-                    continue;
-                }
-                let q = controller.status().snapshot.joints.q;
-                let Look { perceived, world, .. } =
-                    eyes.look("scene4-watch", seed + 1, &seen_world, &q, &mut watch_memory)?;
-                // The rest of the path from the sample nearest to where the robot is.
-                let nearest = nearest_sample(&samples, &q);
-                let mut rest = vec![samples[nearest]];
-                rest.extend(
-                    waypoints
-                        .iter()
-                        .zip(&waypoint_at)
-                        .filter(|(_, at)| **at > nearest)
-                        .map(|(w, _)| *w),
-                );
-                let blocked = rest.windows(2).find(|w| !world.motion_free(&w[0], &w[1]));
-                if let Some(w) = blocked {
-                    stop_requested.store(true, Ordering::Release);
-                    let mut dash = evade_ur::dashboard::DashboardClient::connect(dashboard_addr, Duration::from_secs(2))
-                        .map_err(|e| anyhow!("dashboard: {e}"))?;
-                    dash.stop().map_err(|e| anyhow!("dashboard stop: {e}"))?;
-                    let reason = world
-                        .first_collision_on_motion(&w[0], &w[1])
-                        .map_or_else(|| "not certified free".to_string(), |(_, c)| c.to_string());
-                    return Ok(Some(format!(
-                        "new obstacle seen {:.2} s into the motion ({} obstacles perceived); remaining path blocked ({reason}): robot stopped",
-                        t0.elapsed().as_secs_f64(),
-                        perceived.obstacles.obstacles.len()
-                    )));
-                }
-            }
-            Ok(None)
-        });
-        let result = pipeline::execute(
-            &mut sim.link,
-            first,
-            &servoj_method(),
-            &ExecuteOptions::default(),
-        );
-        done.store(true, Ordering::Release);
-        let note = watcher
-            .join()
-            .map_err(|_| anyhow!("watcher thread panicked"))?;
-        Ok::<_, anyhow::Error>((result, note))
-    })?;
-    let watch_note = watch_note?;
-    if !stop_requested.load(Ordering::Acquire) {
-        if first_result.is_ok() {
-            notes.push("the new box never blocked the remaining path".into());
-        }
-        return Ok(Executed::new(
-            first_result,
-            false,
-            first.trajectory().clone(),
-        ));
+        .filter(|e| matches!(e.kind, evade_live::EventKind::PlanFailed { .. }))
+        .count();
+    if failed_plans > 0 {
+        notes.push(format!("{failed_plans} plan attempts found no path (the arm waited at rest)"));
     }
-    if let Some(n) = watch_note {
-        notes.push(n);
-    }
-    // Wait for the arm to come to rest, then replan from where it is.
-    let still = controller.wait_until(Duration::from_secs(5), |s| {
-        s.snapshot.joints.qd.iter().all(|v| v.abs() < 1e-3)
-    });
-    if !still {
-        bail!("the robot did not come to rest after the stop");
-    }
-    let goal = first.goal();
-    let q_now = pipeline::read_joints(&sim.link)?;
-    let mut memory = memory;
-    let Look {
-        frame,
-        perceived,
-        fused,
-        world,
-    } = eyes.look("scene4-replan", seed + 2, &seen_world, &q_now, &mut memory)?;
-    figures.push(Figure {
-        caption:
-            "Scene 4, the frame the replan used: the new box in view, the robot where it stopped"
-                .into(),
-        image: to_report_image(&frame.color)?,
-    });
-    if let Ok(image) = overlay(&frame, &perceived) {
-        figures.push(Figure {
-            caption: "Scene 4, what perception made of it (before the scene memory restores hidden known objects)".into(),
-            image,
-        });
-    }
-    tracing::debug!(
-        obstacles = %serde_json::to_string(&fused.obstacles).unwrap_or_default(),
-        kept = ?fused.kept,
-        explained_unknowns = fused.explained_unknowns,
-        "scene 4: obstacles for the replan"
-    );
-    if !fused.kept.is_empty() {
-        notes.push(format!(
-            "remembered {} (hidden behind the new box; {} unknown slivers of it dropped)",
-            fused
-                .kept
-                .iter()
-                .map(|l| l.name())
-                .collect::<Vec<_>>()
-                .join(", "),
-            fused.explained_unknowns
-        ));
-    }
-    let replanned = pipeline::plan_motion(&world, arm, &q_now, &Goal::Joints(goal), motion)?;
-    let validated = pipeline::validate(replanned.trajectory.clone(), arm, &world)?;
     notes.push(format!(
-        "replanned from {:?} in {:.0} µs around {} obstacles",
-        q_now.map(|v| (v * 1000.0).round() / 1000.0),
-        replanned.plan.stats.plan_us,
-        perceived.obstacles.obstacles.len()
+        "contacts with the moving/appearing objects: {} while the arm moved, {} with the arm at rest",
+        counts.moving, counts.at_rest
     ));
-    let result = pipeline::execute(
-        &mut sim.link,
-        &validated,
-        &servoj_method(),
-        &ExecuteOptions::default(),
-    );
-    Ok(Executed::new(result, true, replanned.trajectory))
+    if let Some(f) = &outcome.last_frame {
+        figures.push(Figure {
+            caption: "The live loop's last frame".into(),
+            image: to_report_image(&f.color)?,
+        });
+    }
+    let latency = evade_live::LatencySummary::of(&outcome.timings, &outcome.cnn_ages);
+    live_latency.extend(latency.lines());
+    let replanned = outcome.sent.len() > 1;
+    let trajectory = outcome
+        .sent
+        .last()
+        .cloned()
+        .unwrap_or_else(|| first.0.clone());
+    let mut executed = match (&outcome.ending, outcome.reports.last()) {
+        (evade_live::Ending::GoalReached, Some(r)) => Executed::new(Ok(r.clone()), replanned, trajectory),
+        (ending, _) => Executed::new(Err(anyhow!("{ending:?}")), replanned, trajectory),
+    };
+    executed.script_contacts_moving = counts.moving;
+    Ok(executed)
 }
+
+/// The live loop's simulated camera rate in the demo, Hz.
+const LIVE_RATE_HZ: f64 = 10.0;

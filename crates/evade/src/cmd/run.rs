@@ -1,11 +1,13 @@
 //! `evade run` and `evade config --print-default`: the pipeline on real frames and a real
 //! robot address (or the simulated camera/controller), configured by one TOML file.
 //!
-//! capture (a frame directory, a directory of frame directories taken in order, or the
-//! simulated camera) → perceive (the robot's joints from RTDE for the self-filter) → scene
-//! (static cell + perceived obstacles, padded) → plan (joint or pose goal; IK picks the
-//! solution nearest the current joints) → time-parameterise → validate → execute with
-//! monitoring → summary (JSON on stdout).
+//! The live loop ([`evade_live::run_live`]): frames (the simulated camera at `camera.rate_hz`
+//! with the `[[camera.script]]` objects, or a directory of frame directories played at their
+//! stamps) → label-free perception of every frame (the robot's joints from RTDE at the frame's
+//! stamp for the self-filter), the CNN beside it → the world model → plan (joint or pose goal;
+//! IK picks the solution nearest the current joints) → validate → execute, watching every
+//! frame → stop, replan, resume → summary (JSON on stdout) and the latency budget (stderr).
+//! `--dry-run` plans once on the first frame and sends nothing.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -13,7 +15,6 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
-use evade_camera::{Frame, RenderOptions};
 use evade_geometry::{RobotBody, Scene};
 use evade_kinematics::{Arm, Joints, Pose};
 use evade_planner::Goal;
@@ -43,6 +44,67 @@ pub struct RunConfig {
     pub motion: MotionConfig,
     /// Where to go.
     pub task: TaskConfig,
+    /// The live loop: margins, stop, give-up rules.
+    #[serde(default)]
+    pub live: LiveSettings,
+}
+
+/// `[live]`: the watcher's margin `v·T + C`, the stop, the give-up rules (see
+/// `evade_live::watch` and ARCHITECTURE.md).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveSettings {
+    /// `C` of the margin, m.
+    pub margin_constant: f64,
+    /// Plans keep this much more from obstacles than the watcher demands, m.
+    pub plan_clearance: f64,
+    /// The controlled stop's joint deceleration (`stopj`), rad/s².
+    pub stop_deceleration: f64,
+    /// A camera stall is no usable frame for this many frame periods.
+    pub stall_periods: f64,
+    /// Give up after this many failed plan attempts in a row.
+    pub max_failed_plans: usize,
+    /// Give up when no path was found this long after a stop, s.
+    pub replan_timeout_s: f64,
+    /// Give up after this many stops.
+    pub max_stops: usize,
+    /// Run the CNN beside the label-free perception (with `perception.recogniser = "cnn"`).
+    pub cnn: bool,
+}
+
+impl Default for LiveSettings {
+    fn default() -> LiveSettings {
+        let d = evade_live::LiveConfig::default();
+        LiveSettings {
+            margin_constant: d.margin.constant,
+            plan_clearance: d.plan_clearance,
+            stop_deceleration: d.margin.deceleration,
+            stall_periods: d.stall_periods,
+            max_failed_plans: d.max_failed_plans,
+            replan_timeout_s: d.replan_timeout_s,
+            max_stops: d.max_stops,
+            cnn: true,
+        }
+    }
+}
+
+impl LiveSettings {
+    /// The loop's configuration.
+    pub fn to_config(&self, cnn: bool) -> evade_live::LiveConfig {
+        evade_live::LiveConfig {
+            margin: evade_live::watch::Margin {
+                constant: self.margin_constant,
+                deceleration: self.stop_deceleration,
+            },
+            plan_clearance: self.plan_clearance,
+            stall_periods: self.stall_periods,
+            max_failed_plans: self.max_failed_plans,
+            replan_timeout_s: self.replan_timeout_s,
+            max_stops: self.max_stops,
+            cnn: cnn && self.cnn,
+            ..evade_live::LiveConfig::default()
+        }
+    }
 }
 
 /// `[cell]`.
@@ -64,6 +126,19 @@ pub struct CameraConfig {
     pub source: String,
     /// Simulated camera at 960×540 instead of 1920×1080.
     pub half_resolution: bool,
+    /// Frames per second of the simulated camera, and of a frame sequence whose
+    /// `camera.json` has no `stamp`.
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// Objects of the simulated camera's cell that appear, move and leave (see
+    /// `evade_camera::sim_source::ScriptEntry`); the simulated controller's ground truth holds
+    /// the cell without them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub script: Vec<evade_camera::sim_source::ScriptEntry>,
+}
+
+fn default_rate() -> f64 {
+    30.0
 }
 
 /// `[robot]`.
@@ -147,6 +222,8 @@ impl Default for RunConfig {
             camera: CameraConfig {
                 source: "sim".into(),
                 half_resolution: true,
+                rate_hz: default_rate(),
+                script: Vec::new(),
             },
             robot: RobotConfig {
                 host: "sim".into(),
@@ -165,6 +242,7 @@ impl Default for RunConfig {
             },
             motion: MotionConfig::default(),
             task: TaskConfig::default(),
+            live: LiveSettings::default(),
         }
     }
 }
@@ -215,6 +293,13 @@ impl RunConfig {
                 self.robot.tcp.len()
             );
         }
+        if !(self.camera.rate_hz.is_finite() && self.camera.rate_hz > 0.0 && self.camera.rate_hz <= 1000.0) {
+            bail!("camera.rate_hz = {}: expected (0, 1000]", self.camera.rate_hz);
+        }
+        for entry in &self.camera.script {
+            entry.to_scripted().context("camera.script")?;
+        }
+        self.live.to_config(true).validate().context("[live]")?;
         if self.task.goal.is_some() && self.task.goal_pose.is_some() {
             bail!("task.goal and task.goal_pose are exclusive");
         }
@@ -378,8 +463,6 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         (q, goal)
     };
 
-    // Capture.
-    let frame = capture(&config, &cell, &q_now)?;
     let segmenter = match config.perception.recogniser {
         Recogniser::Cnn => {
             Some(evade_seg::Segmenter::embedded().context("loading the segmentation weights")?)
@@ -391,41 +474,28 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         voxel_size: config.perception.voxel_size,
         ..PerceptionConfig::default()
     };
-    let static_cell = pipeline::static_objects(&cell);
-    let perceived = pipeline::perceive(
-        &frame,
-        &q_now,
-        &body,
-        &static_cell,
-        segmenter.as_ref(),
-        &perception_config,
-    )?;
-    let scene = pipeline::planning_scene(
-        &cell,
-        &perceived.obstacles,
-        &body,
-        &q_now,
-        config.motion.padding,
-    );
-    let world = pipeline::world(&scene, config.motion.padding)?;
-    let planned = pipeline::plan_motion(&world, &arm, &q_now, &goal, &config.motion)?;
-    let validated = pipeline::validate(planned.trajectory.clone(), &arm, &world)?;
-    let mut summary = json!({
-        "obstacles_known": perceived.known(),
-        "obstacles_unknown": perceived.unknown(),
-        "obstacles": serde_json::from_str::<serde_json::Value>(&perceived.obstacles.to_json()).unwrap_or_default(),
-        "perception_s": perceived.total_s,
-        "plan_us": planned.plan.stats.plan_us,
-        "simplify_us": planned.plan.stats.simplify_us,
-        "path_length_rad": pipeline::path_length(&planned.plan.path.waypoints),
-        "trajectory_s": planned.trajectory.duration(),
-        "start": q_now,
-        "goal": validated.goal(),
-        "executed": false,
-    });
+    let clock = evade_live::Clock::start();
+    let script: Vec<_> = config
+        .camera
+        .script
+        .iter()
+        .map(|e| e.to_scripted())
+        .collect::<std::result::Result<_, _>>()
+        .context("camera.script")?;
+    let mut source = frame_source(&config, &cell, script, &endpoints, clock)?;
+
     if args.dry_run {
-        println!("{summary}");
-        return Ok(ExitCode::SUCCESS);
+        return dry_run(
+            &mut *source,
+            &cell,
+            &arm,
+            &body,
+            &q_now,
+            &goal,
+            segmenter.as_ref(),
+            &perception_config,
+            &config,
+        );
     }
     let method = match config.robot.method.as_str() {
         "movej" => Method::Movej {
@@ -450,35 +520,206 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         tolerance: config.robot.tolerance,
         ..ExecuteOptions::default()
     };
-    let result = pipeline::execute(&mut link, &validated, &method, &options);
+    let live = config.live.to_config(segmenter.is_some());
+    let inputs = evade_live::LiveInputs {
+        cell: &cell,
+        arm: &arm,
+        body: &body,
+        motion: &config.motion,
+        perception: &perception_config,
+        segmenter: segmenter.as_ref(),
+        method: &method,
+        execute: &options,
+        endpoints: &endpoints,
+        clock,
+        first: None,
+    };
+    eprintln!(
+        "evade run: {} → live loop (recogniser {}, CNN {}), margin v·T + {:.3} m, stop at {} rad/s²",
+        source.name(),
+        match config.perception.recogniser {
+            Recogniser::Cnn => "cnn",
+            Recogniser::Colour => "colour",
+        },
+        if live.cnn { "concurrent" } else { "off" },
+        live.margin.constant,
+        live.margin.deceleration
+    );
+    let outcome = evade_live::run_live(&mut link, &mut *source, &goal, &inputs, &live);
+    drop(source);
     let collisions = sim.as_ref().map(|s| s.controller().collisions());
-    match result {
-        Ok(report) => {
-            summary["executed"] = json!(true);
-            summary["execution_s"] = json!(report.duration);
-            summary["max_tracking_error_rad"] = json!(report.max_deviation);
-            summary["final_error_rad"] = json!(report.final_error);
-            if let Some(c) = collisions {
-                summary["collisions"] = json!(c);
-            }
-            println!("{summary}");
-            if let Some(s) = sim {
-                s.stop();
-            }
-            Ok(ExitCode::SUCCESS)
-        }
+    let outcome = match outcome {
+        Ok(o) => o,
         Err(e) => {
-            summary["error"] = json!(format!("{e:#}"));
-            if let Some(c) = collisions {
-                summary["collisions"] = json!(c);
-            }
+            let summary = json!({ "executed": false, "error": format!("{e:#}"), "collisions": collisions });
             println!("{summary}");
             if let Some(s) = sim {
                 s.stop();
             }
-            Err(e)
+            return Err(anyhow!(e));
         }
+    };
+    let summary = live_summary(&outcome, &q_now, collisions);
+    print_latency(&outcome);
+    println!("{summary}");
+    if let Some(s) = sim {
+        s.stop();
     }
+    match &outcome.ending {
+        evade_live::Ending::GoalReached => Ok(ExitCode::SUCCESS),
+        evade_live::Ending::GaveUp(why) => {
+            eprintln!("error: {why}");
+            Ok(ExitCode::from(2))
+        }
+        evade_live::Ending::Failed(e) => Err(anyhow!("{e}")),
+    }
+}
+
+/// The JSON summary of a live run.
+fn live_summary(
+    outcome: &evade_live::LiveOutcome,
+    start: &Joints,
+    collisions: Option<u64>,
+) -> serde_json::Value {
+    let known = outcome
+        .obstacles
+        .iter()
+        .filter(|o| o.label != evade_vision::ObstacleLabel::Unknown)
+        .count();
+    let first_plan = outcome.events.iter().find_map(|e| match &e.kind {
+        evade_live::EventKind::Sent {
+            plan_us,
+            path_length,
+            ..
+        } => Some((*plan_us, *path_length)),
+        _ => None,
+    });
+    let latency = evade_live::LatencySummary::of(&outcome.timings, &outcome.cnn_ages);
+    let mut summary = json!({
+        "ending": outcome.ending,
+        "executed": outcome.reached(),
+        "start": start,
+        "final_q": outcome.final_q,
+        "obstacles_known": known,
+        "obstacles_unknown": outcome.obstacles.len() - known,
+        "plan_us": first_plan.map(|p| p.0),
+        "path_length_rad": first_plan.map(|p| p.1),
+        "stops": outcome.stops,
+        "trajectories_sent": outcome.sent.len(),
+        "frames": outcome.counters,
+        "latency": latency,
+        "events": outcome.events,
+    });
+    if let Some(r) = outcome.reports.last() {
+        summary["execution_s"] = json!(r.duration);
+        summary["max_tracking_error_rad"] = json!(r.max_deviation);
+        summary["final_error_rad"] = json!(r.final_error);
+    }
+    if let Some(c) = collisions {
+        summary["collisions"] = json!(c);
+    }
+    if let evade_live::Ending::Failed(e) = &outcome.ending {
+        summary["error"] = json!(e);
+    }
+    summary
+}
+
+/// The latency budget, stage by stage, with the CPU (stderr).
+pub fn print_latency(outcome: &evade_live::LiveOutcome) {
+    let latency = evade_live::LatencySummary::of(&outcome.timings, &outcome.cnn_ages);
+    eprintln!(
+        "latency per frame ({}; {} frames used, {} dropped, {} out of order, {} without joints):",
+        evade_live::latency::cpu_model(),
+        outcome.counters.used,
+        outcome.counters.dropped,
+        outcome.counters.out_of_order,
+        outcome.counters.without_joints
+    );
+    for line in latency.lines() {
+        eprintln!("  {line}");
+    }
+}
+
+/// The frame source of the configuration: the simulated camera (joints over RTDE) or a frame
+/// sequence played at its stamps on the loop's clock.
+fn frame_source(
+    config: &RunConfig,
+    cell: &Scene,
+    script: Vec<evade_camera::sim_source::ScriptedObject>,
+    endpoints: &Endpoints,
+    clock: evade_live::Clock,
+) -> Result<Box<dyn evade_camera::FrameSource>> {
+    if config.camera.source == "sim" {
+        let mut camera = evade_camera::sim_source::SimCameraConfig::new(
+            evade_camera::scenario::default_camera(config.camera.half_resolution),
+        );
+        camera.rate_hz = config.camera.rate_hz;
+        camera.noise_seed = Some(config.motion.seed);
+        let reader = evade_live::history::rtde_joint_reader(endpoints.rtde)?;
+        let source =
+            evade_camera::sim_source::SimCamera::start(cell.clone(), script, camera, clock.origin(), reader)
+                .map_err(|e| anyhow!("camera: {e}"))?;
+        return Ok(Box::new(source));
+    }
+    let dir = PathBuf::from(&config.camera.source);
+    let sequence = evade_camera::sequence::FrameSequence::open(
+        &dir,
+        config.camera.rate_hz,
+        evade_camera::sequence::Playback::Paced {
+            origin: clock.origin(),
+        },
+    )
+    .map_err(|e| anyhow!("camera.source: {e}"))?;
+    Ok(Box::new(sequence))
+}
+
+/// `--dry-run`: perceive the first frame (with the joints read now), plan, validate, print.
+#[allow(clippy::too_many_arguments)]
+fn dry_run(
+    source: &mut dyn evade_camera::FrameSource,
+    cell: &Scene,
+    arm: &Arm,
+    body: &RobotBody,
+    q_now: &Joints,
+    goal: &Goal,
+    segmenter: Option<&evade_seg::Segmenter>,
+    perception_config: &PerceptionConfig,
+    config: &RunConfig,
+) -> Result<ExitCode> {
+    let frame = source
+        .next_frame(Duration::from_secs(10))
+        .map_err(|e| anyhow!("{e}"))?
+        .ok_or_else(|| anyhow!("camera: no frame"))?;
+    let joints = frame.joints.unwrap_or(*q_now);
+    let static_cell = pipeline::static_objects(cell);
+    let perceived = pipeline::perceive(
+        &frame.frame,
+        &joints,
+        body,
+        &static_cell,
+        segmenter,
+        perception_config,
+    )?;
+    let scene =
+        pipeline::planning_scene(cell, &perceived.obstacles, body, &joints, config.motion.padding);
+    let world = pipeline::world(&scene, config.motion.padding)?;
+    let planned = pipeline::plan_motion(&world, arm, q_now, goal, &config.motion)?;
+    let validated = pipeline::validate(planned.trajectory.clone(), arm, &world)?;
+    let summary = json!({
+        "obstacles_known": perceived.known(),
+        "obstacles_unknown": perceived.unknown(),
+        "obstacles": serde_json::from_str::<serde_json::Value>(&perceived.obstacles.to_json()).unwrap_or_default(),
+        "perception_s": perceived.total_s,
+        "plan_us": planned.plan.stats.plan_us,
+        "simplify_us": planned.plan.stats.simplify_us,
+        "path_length_rad": pipeline::path_length(&planned.plan.path.waypoints),
+        "trajectory_s": planned.trajectory.duration(),
+        "start": q_now,
+        "goal": validated.goal(),
+        "executed": false,
+    });
+    println!("{summary}");
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The seed's teach mode: push the follower program, send mode 2, read start and end.
@@ -506,36 +747,4 @@ fn teach(link: &mut RobotLink, config: &RunConfig) -> Result<evade_ur::follower:
     session
         .teach(Duration::from_secs(60))
         .map_err(|e| anyhow!("teach mode: {e}"))
-}
-
-fn capture(config: &RunConfig, cell: &Scene, q: &Joints) -> Result<Frame> {
-    if config.camera.source == "sim" {
-        let camera = evade_camera::scenario::default_camera(config.camera.half_resolution);
-        let (frame, _) = evade_camera::scenario::render_scene(
-            "run",
-            Some(config.motion.seed),
-            cell,
-            q,
-            &camera,
-            &RenderOptions::kinect_v2(config.motion.seed),
-        );
-        return Ok(frame);
-    }
-    let dir = PathBuf::from(&config.camera.source);
-    if dir.join("camera.json").exists() {
-        return evade_camera::read_frame(&dir).map_err(|e| anyhow!("{e}"));
-    }
-    let mut frames: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .with_context(|| format!("camera.source {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.join("camera.json").exists())
-        .collect();
-    frames.sort();
-    let last = frames.last().ok_or_else(|| {
-        anyhow!(
-            "camera.source {}: no frame directory (camera.json) in it",
-            dir.display()
-        )
-    })?;
-    evade_camera::read_frame(last).map_err(|e| anyhow!("{e}"))
 }
