@@ -368,7 +368,9 @@ pub fn parse_capture(bytes: &[u8]) -> Result<Capture, String> {
     if let Some(t) = json.stamp
         && !(t.is_finite() && t >= 0.0)
     {
-        return Err(format!("stamp = {t}: expected a finite number of seconds >= 0"));
+        return Err(format!(
+            "stamp = {t}: expected a finite number of seconds >= 0"
+        ));
     }
     if let Some(q) = json.joints
         && q.iter().any(|v| !v.is_finite())

@@ -47,7 +47,11 @@ pub struct FrameSequence {
 impl FrameSequence {
     /// The frame directories under `dir` (or `dir` itself when it is one frame), with
     /// `rate_hz` for frames without a stamp.
-    pub fn open(dir: &Path, rate_hz: f64, playback: Playback) -> Result<FrameSequence, CameraError> {
+    pub fn open(
+        dir: &Path,
+        rate_hz: f64,
+        playback: Playback,
+    ) -> Result<FrameSequence, CameraError> {
         if !(rate_hz.is_finite() && rate_hz > 0.0) {
             return Err(CameraError::InvalidArgument(format!(
                 "frame rate {rate_hz} Hz: expected a positive number"
@@ -114,9 +118,7 @@ impl FrameSource for FrameSequence {
             .map_err(|e| self.failed(format!("{}: {e}", camera_json.display())))?;
         let capture: Capture = parse_capture(&bytes)
             .map_err(|e| self.failed(format!("{}: {e}", camera_json.display())))?;
-        let recorded = capture
-            .stamp
-            .unwrap_or(self.next as f64 / self.rate_hz);
+        let recorded = capture.stamp.unwrap_or(self.next as f64 / self.rate_hz);
         let stamp = match self.playback {
             Playback::AsFast => recorded,
             Playback::Paced { origin } => {
@@ -224,12 +226,17 @@ mod tests {
     fn a_bad_stamp_is_an_error_naming_the_file() {
         let dir = recording(&[Some(1.0)]);
         let path = dir.join("0000/camera.json");
-        let text = std::fs::read_to_string(&path).unwrap().replace("\"stamp\": 1", "\"stamp\": -1");
+        let text = std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("\"stamp\": 1", "\"stamp\": -1");
         std::fs::write(&path, text).unwrap();
         let mut seq = FrameSequence::open(&dir, 30.0, Playback::AsFast).unwrap();
         match seq.next_frame(Duration::from_millis(10)) {
             Err(SourceError::Failed { message, .. }) => {
-                assert!(message.contains("camera.json") && message.contains("stamp"), "{message}")
+                assert!(
+                    message.contains("camera.json") && message.contains("stamp"),
+                    "{message}"
+                )
             }
             other => panic!("expected a failure, got {other:?}"),
         }

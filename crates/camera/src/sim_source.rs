@@ -108,7 +108,9 @@ impl ScriptEntry {
         let bad = |m: String| CameraError::InvalidArgument(format!("script `{}`: {m}", self.name));
         let positive = |v: Option<f64>, what: &str| match v {
             Some(x) if x.is_finite() && x > 0.0 => Ok(x),
-            Some(x) => Err(bad(format!("{what} = {x} must be a positive number of metres"))),
+            Some(x) => Err(bad(format!(
+                "{what} = {x} must be a positive number of metres"
+            ))),
             None => Err(bad(format!("a {} needs `{what}`", self.shape))),
         };
         let shape = match self.shape.as_str() {
@@ -128,9 +130,18 @@ impl ScriptEntry {
                     size: DVec3::from_array(s),
                 }
             }
-            other => return Err(bad(format!("shape `{other}`: expected cylinder, box or sphere"))),
+            other => {
+                return Err(bad(format!(
+                    "shape `{other}`: expected cylinder, box or sphere"
+                )));
+            }
         };
-        if self.position.iter().chain(&self.velocity).any(|v| !v.is_finite()) {
+        if self
+            .position
+            .iter()
+            .chain(&self.velocity)
+            .any(|v| !v.is_finite())
+        {
             return Err(bad("position and velocity must be finite".into()));
         }
         if !(self.appear_s.is_finite() && self.appear_s >= 0.0) {
@@ -258,7 +269,9 @@ impl SimCamera {
                         &options,
                     );
                     let (lock, cv) = &*mb;
-                    let mut m = lock.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    let mut m = lock
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner);
                     m.frame = Some(TimedFrame {
                         index,
                         stamp,
@@ -295,7 +308,9 @@ impl FrameSource for SimCamera {
     fn next_frame(&mut self, timeout: Duration) -> Result<Option<TimedFrame>, SourceError> {
         let (lock, cv) = &*self.mailbox;
         let deadline = Instant::now() + timeout;
-        let mut m = lock.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut m = lock
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         loop {
             if let Some(f) = m.frame.take() {
                 return Ok(Some(f));
@@ -359,7 +374,12 @@ mod tests {
             radius: None,
             ..entry
         };
-        assert!(bad.to_scripted().unwrap_err().to_string().contains("radius"));
+        assert!(
+            bad.to_scripted()
+                .unwrap_err()
+                .to_string()
+                .contains("radius")
+        );
     }
 
     #[test]
@@ -370,8 +390,14 @@ mod tests {
         config.rate_hz = 20.0;
         config.joints_in_frame = true;
         config.max_frames = Some(3);
-        let mut cam = SimCamera::start(cell, vec![], config, Instant::now(), Box::new(move || Some(q)))
-            .unwrap();
+        let mut cam = SimCamera::start(
+            cell,
+            vec![],
+            config,
+            Instant::now(),
+            Box::new(move || Some(q)),
+        )
+        .unwrap();
         let mut stamps = Vec::new();
         while let Some(f) = cam.next_frame(Duration::from_secs(5)).unwrap() {
             assert_eq!(f.joints, Some(q));

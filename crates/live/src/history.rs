@@ -63,7 +63,11 @@ impl JointHistory {
     /// Adds a sample (samples older than the newest are ignored: the history is ordered).
     pub fn push(&self, sample: JointSample) {
         let mut inner = self.lock();
-        if inner.samples.back().is_some_and(|b| b.stamp >= sample.stamp) {
+        if inner
+            .samples
+            .back()
+            .is_some_and(|b| b.stamp >= sample.stamp)
+        {
             return;
         }
         inner.samples.push_back(sample);
@@ -94,7 +98,9 @@ impl JointHistory {
         if stamp >= last.stamp {
             return (stamp - last.stamp <= max_ahead).then_some(last.q);
         }
-        let i = s.partition_point(|x| x.stamp <= stamp).clamp(1, s.len() - 1);
+        let i = s
+            .partition_point(|x| x.stamp <= stamp)
+            .clamp(1, s.len() - 1);
         let (a, b) = (&s[i - 1], &s[i]);
         let f = (stamp - a.stamp) / (b.stamp - a.stamp);
         Some(std::array::from_fn(|j| a.q[j] + f * (b.q[j] - a.q[j])))
@@ -202,7 +208,8 @@ impl Drop for RtdeWatch {
 pub fn rtde_joint_reader(
     rtde: SocketAddr,
 ) -> Result<Box<dyn FnMut() -> Option<Joints> + Send>, LiveError> {
-    let robot = |e: evade_ur::UrError| LiveError::Robot(format!("RTDE for the camera at {rtde}: {e}"));
+    let robot =
+        |e: evade_ur::UrError| LiveError::Robot(format!("RTDE for the camera at {rtde}: {e}"));
     let mut client = RtdeClient::connect(
         rtde,
         &RtdeOptions {

@@ -181,10 +181,16 @@ impl std::fmt::Display for GiveUp {
                 f,
                 "camera stalled: no usable frame for {seconds:.3} s (limit {limit:.3} s, 3 frame periods); the arm is stopped"
             ),
-            GiveUp::CameraEnded => write!(f, "the frame stream ended before the goal; the arm is stopped"),
+            GiveUp::CameraEnded => write!(
+                f,
+                "the frame stream ended before the goal; the arm is stopped"
+            ),
             GiveUp::CameraFailed(e) => write!(f, "camera failed: {e}; the arm is stopped"),
             GiveUp::RtdeLost(e) => write!(f, "{e}; a stop was sent over the script interface"),
-            GiveUp::TooManyStops(n) => write!(f, "stopped {n} times without reaching the goal; the arm is stopped"),
+            GiveUp::TooManyStops(n) => write!(
+                f,
+                "stopped {n} times without reaching the goal; the arm is stopped"
+            ),
         }
     }
 }
@@ -472,9 +478,12 @@ pub fn run_live(
         reports,
     } = result?;
     if let Ending::GaveUp(why) = &ending {
-        shared.event(clock.now(), EventKind::GaveUp {
-            message: why.to_string(),
-        });
+        shared.event(
+            clock.now(),
+            EventKind::GaveUp {
+                message: why.to_string(),
+            },
+        );
     }
     let obstacles = lock(&shared.snapshot)
         .as_ref()
@@ -525,7 +534,12 @@ struct Worlds {
 }
 
 impl PlanWorld<'_> {
-    fn world(&self, tracked: &[TrackedObstacle], at: &Joints, age: f64) -> Result<Worlds, LiveError> {
+    fn world(
+        &self,
+        tracked: &[TrackedObstacle],
+        at: &Joints,
+        age: f64,
+    ) -> Result<Worlds, LiveError> {
         let model = &self.inputs.arm.model;
         let fastest = model.max_speed.map(|v| v * self.inputs.motion.speed_scale);
         let horizon = self.margin.horizon(age, self.period, &fastest);
@@ -703,11 +717,13 @@ fn executor(
             Err(e) => {
                 failed_in_a_row += 1;
                 let since = stopped_at.map_or(0.0, |t| clock.now() - t);
-                shared.event(clock.now(), EventKind::PlanFailed {
-                    reason: e.to_string(),
-                });
-                if failed_in_a_row >= config.max_failed_plans || since > config.replan_timeout_s
-                {
+                shared.event(
+                    clock.now(),
+                    EventKind::PlanFailed {
+                        reason: e.to_string(),
+                    },
+                );
+                if failed_in_a_row >= config.max_failed_plans || since > config.replan_timeout_s {
                     return Ok(Executed {
                         ending: Ending::GaveUp(GiveUp::NoPath {
                             attempts: failed_in_a_row,
@@ -735,12 +751,15 @@ fn executor(
             stopped: false,
         });
         shared.stop_sent.store(false, Ordering::Release);
-        shared.event(clock.now(), EventKind::Sent {
-            plan_us,
-            path_length: stages::path_length(&waypoints),
-            duration: trajectory.duration(),
-            waypoints,
-        });
+        shared.event(
+            clock.now(),
+            EventKind::Sent {
+                plan_us,
+                path_length: stages::path_length(&waypoints),
+                duration: trajectory.duration(),
+                waypoints,
+            },
+        );
         sent.push(trajectory);
         let result = link.execute(&validated, inputs.method, inputs.execute);
         *lock(&shared.active) = None;
@@ -785,7 +804,9 @@ fn executor(
                     });
                 }
                 // Replan on a frame taken with the arm at rest.
-                if let Some((v, w)) = wait_snapshot(shared, version, Duration::from_secs(2), &plan_world) {
+                if let Some((v, w)) =
+                    wait_snapshot(shared, version, Duration::from_secs(2), &plan_world)
+                {
                     version = v;
                     world = w;
                 }
@@ -837,13 +858,17 @@ fn frame_thread(
     cnn_rx: mpsc::Receiver<(Vec<Obstacle>, f64)>,
     cnn: bool,
 ) -> Result<(), LiveError> {
-    let result = frame_loop(source, shared, history, stopper, inputs, config, cnn_rx, cnn);
+    let result = frame_loop(
+        source, shared, history, stopper, inputs, config, cnn_rx, cnn,
+    );
     if let Err(e) = &result {
         if let Err(stop) = stopper.send() {
             tracing::error!("{stop}");
         }
         shared.stop_sent.store(true, Ordering::Release);
-        shared.give_up(GiveUp::CameraFailed(format!("the frame thread failed: {e}")));
+        shared.give_up(GiveUp::CameraFailed(format!(
+            "the frame thread failed: {e}"
+        )));
     }
     Ok(())
 }
@@ -889,10 +914,13 @@ fn frame_loop(
         let waited = clock.now() - last_used;
         let stall_limit = if first_used { stall_limit } else { STARTUP_S };
         if waited > stall_limit {
-            stop_now(stopper, GiveUp::CameraStalled {
-                seconds: waited,
-                limit: stall_limit,
-            });
+            stop_now(
+                stopper,
+                GiveUp::CameraStalled {
+                    seconds: waited,
+                    limit: stall_limit,
+                },
+            );
             return Ok(());
         }
         let timeout = Duration::from_secs_f64((stall_limit - waited).clamp(1e-3, period));
@@ -926,7 +954,11 @@ fn frame_loop(
             .or_else(|| history.at(tf.stamp, config.joints_max_ahead_s))
         else {
             lock(&shared.counters).without_joints += 1;
-            tracing::debug!(index = tf.index, stamp = tf.stamp, "frame without joint state: dropped");
+            tracing::debug!(
+                index = tf.index,
+                stamp = tf.stamp,
+                "frame without joint state: dropped"
+            );
             continue;
         };
         last_index = Some(tf.index);
@@ -949,9 +981,7 @@ fn frame_loop(
         let spheres = evade_vision::robot_spheres(inputs.body, &joints);
         let update = model.update(&tf.frame, tf.stamp, &perceived.obstacles, &spheres);
         let qd = history.latest().map_or([0.0; 6], |s| s.qd);
-        let horizon = config
-            .margin
-            .horizon(clock.now() - tf.stamp, period, &qd);
+        let horizon = config.margin.horizon(clock.now() - tf.stamp, period, &qd);
         let world = check_world(
             inputs.cell,
             &update.obstacles,
@@ -962,12 +992,19 @@ fn frame_loop(
             horizon,
         )?;
         let t_fused = clock.now();
-        for o in update.obstacles.iter().filter(|o| update.new_ids.contains(&o.id)) {
-            shared.event(tf.stamp, EventKind::FirstSeen {
-                id: o.id,
-                label: o.obstacle.label.name().to_string(),
-                center: o.obstacle.center,
-            });
+        for o in update
+            .obstacles
+            .iter()
+            .filter(|o| update.new_ids.contains(&o.id))
+        {
+            shared.event(
+                tf.stamp,
+                EventKind::FirstSeen {
+                    id: o.id,
+                    label: o.obstacle.label.name().to_string(),
+                    center: o.obstacle.center,
+                },
+            );
         }
         // The watcher's decision on the newest joints.
         let mut decision = Decision::Idle;
@@ -985,11 +1022,14 @@ fn frame_loop(
                 stopper.send()?;
                 let sent_at = clock.now() - tf.stamp;
                 stop_at = Some(sent_at);
-                shared.event(clock.now(), EventKind::Stop {
-                    frame: tf.index,
-                    latency: sent_at,
-                    reason: why,
-                });
+                shared.event(
+                    clock.now(),
+                    EventKind::Stop {
+                        frame: tf.index,
+                        latency: sent_at,
+                        reason: why,
+                    },
+                );
             }
         }
         let decided = clock.now();

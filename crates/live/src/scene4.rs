@@ -19,8 +19,8 @@ use evade_vision::memory::{MemoryUpdate, SceneMemory, TrackedObstacle};
 use glam::DVec3;
 
 use crate::LiveError;
-use crate::watch::{Margin, check_world};
 use crate::stages::{self as pipeline, MotionConfig, Perceived};
+use crate::watch::{Margin, check_world};
 
 type Result<T> = std::result::Result<T, LiveError>;
 
@@ -266,4 +266,3 @@ pub fn appearing_object(at: DVec3, footprint: f64) -> Object {
         color: Some([60, 170, 70]),
     }
 }
-

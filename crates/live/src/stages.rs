@@ -212,8 +212,8 @@ pub fn perceive_labelled(
     }
     .map_err(|e| LiveError::Perception(format!("preparing the frame: {e}")))?;
     let spheres = evade_vision::robot_spheres(body, joints);
-    let perception =
-        evade_vision::perceive(&prepared.view(), &spheres, &config).map_err(|e| LiveError::Perception(e.to_string()))?;
+    let perception = evade_vision::perceive(&prepared.view(), &spheres, &config)
+        .map_err(|e| LiveError::Perception(e.to_string()))?;
     Ok(Perceived {
         obstacles: perception.obstacles,
         pixel_classes: perception.pixel_classes,
@@ -308,7 +308,10 @@ impl MotionConfig {
     /// Checks the numbers make sense.
     pub fn validate(&self) -> Result<()> {
         if !(self.padding.is_finite() && self.padding >= 0.0 && self.padding < 0.5) {
-            return Err(LiveError::Config(format!("motion.padding = {} must be in [0, 0.5) m", self.padding)));
+            return Err(LiveError::Config(format!(
+                "motion.padding = {} must be in [0, 0.5) m",
+                self.padding
+            )));
         }
         if !(self.speed_scale > 0.0 && self.speed_scale <= 1.0) {
             return Err(LiveError::Config(format!(
@@ -323,7 +326,10 @@ impl MotionConfig {
             )));
         }
         if !(self.rate_hz >= 1.0 && self.rate_hz <= 10_000.0) {
-            return Err(LiveError::Config(format!("motion.rate_hz = {} must be in [1, 10000]", self.rate_hz)));
+            return Err(LiveError::Config(format!(
+                "motion.rate_hz = {} must be in [1, 10000]",
+                self.rate_hz
+            )));
         }
         Ok(())
     }

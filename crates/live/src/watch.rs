@@ -73,7 +73,8 @@ impl Margin {
                 self.constant
             )));
         }
-        if !(self.deceleration.is_finite() && self.deceleration > 0.1 && self.deceleration <= 40.0) {
+        if !(self.deceleration.is_finite() && self.deceleration > 0.1 && self.deceleration <= 40.0)
+        {
             return Err(LiveError::Config(format!(
                 "stop deceleration {} rad/s²: expected (0.1, 40]",
                 self.deceleration
@@ -119,7 +120,8 @@ pub fn check_world(
     let spheres = body.spheres_at(at);
     for (k, tracked) in obstacles.iter().enumerate() {
         let name = format!("{}_{}", tracked.obstacle.label.name(), k);
-        let Some(mut object) = clear_static_space(tracked.obstacle.to_object(&name), &scene.objects)
+        let Some(mut object) =
+            clear_static_space(tracked.obstacle.to_object(&name), &scene.objects)
         else {
             continue;
         };
@@ -130,7 +132,10 @@ pub fn check_world(
         let Some(mut object) = clear_robot_space(object, &spheres, padding) else {
             continue;
         };
-        grow(&mut object, margin.distance(tracked.speed, horizon) - margin.constant);
+        grow(
+            &mut object,
+            margin.distance(tracked.speed, horizon) - margin.constant,
+        );
         scene.objects.push(object);
     }
     world(&scene, padding)
@@ -172,10 +177,7 @@ impl RestOfPath {
     /// The trajectory and the path waypoints it passes through (at rest).
     pub fn new(trajectory: &Trajectory, waypoints: &[Joints]) -> RestOfPath {
         let samples = trajectory.q.clone();
-        let waypoint_at = waypoints
-            .iter()
-            .map(|w| nearest(&samples, w, 0))
-            .collect();
+        let waypoint_at = waypoints.iter().map(|w| nearest(&samples, w, 0)).collect();
         RestOfPath {
             samples,
             waypoints: waypoints.to_vec(),
@@ -249,7 +251,14 @@ mod tests {
         assert!((t - (0.02 + 0.033 + 0.5)).abs() < 1e-12);
         assert!((m.distance(1.0, t) - (t + 0.01)).abs() < 1e-12);
         assert!((m.distance(0.0, t) - 0.01).abs() < 1e-12);
-        assert!(Margin { deceleration: 0.0, ..m }.validate().is_err());
+        assert!(
+            Margin {
+                deceleration: 0.0,
+                ..m
+            }
+            .validate()
+            .is_err()
+        );
     }
 
     #[test]

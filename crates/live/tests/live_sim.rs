@@ -30,8 +30,8 @@ fn a_box_put_on_the_path_mid_motion_stops_replans_and_finishes() {
     let eyes = Eyes::new(&truth, &camera, &body, None, motion.padding);
     let mut memory = SceneMemory::new(MemoryConfig::default());
     let first = eyes.look("first", 1, &truth, &start, &mut memory).unwrap();
-    let planned = stages::plan_motion(&first.world, &arm, &start, &Goal::Joints(goal), &motion)
-        .unwrap();
+    let planned =
+        stages::plan_motion(&first.world, &arm, &start, &Goal::Joints(goal), &motion).unwrap();
     let placement = Placement {
         eyes: &eyes,
         arm: &arm,
@@ -39,7 +39,9 @@ fn a_box_put_on_the_path_mid_motion_stops_replans_and_finishes() {
         seed: 1,
         memory: &memory,
     };
-    let object = placement.place(&planned.trajectory.q).expect("a place for the box");
+    let object = placement
+        .place(&planned.trajectory.q)
+        .expect("a place for the box");
     let mut physical = truth.clone();
     physical.objects.push(object.clone());
     let mut rig = rig(&physical);
@@ -58,7 +60,10 @@ fn a_box_put_on_the_path_mid_motion_stops_replans_and_finishes() {
         &mut cam,
         goal,
         &test_config(),
-        Some((planned.trajectory.clone(), planned.plan.path.waypoints.clone())),
+        Some((
+            planned.trajectory.clone(),
+            planned.plan.path.waypoints.clone(),
+        )),
     );
     drop(cam);
     let collisions = rig.handle.controller().collisions();
@@ -111,7 +116,11 @@ fn a_moving_forearm_never_touches_the_moving_arm() {
         let table_top = -0.01;
         // A line through a point of the arm's working area, in a random horizontal direction.
         let (object, velocity, appear_s, leave_s) = loop {
-            let through = DVec3::new(rng.random_range(-0.35..0.35), rng.random_range(0.05..0.45), 0.0);
+            let through = DVec3::new(
+                rng.random_range(-0.35..0.35),
+                rng.random_range(0.05..0.45),
+                0.0,
+            );
             let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
             let dir = DVec3::new(angle.cos(), angle.sin(), 0.0);
             let speed = rng.random_range(0.25..1.0);
@@ -172,14 +181,32 @@ fn a_moving_forearm_never_touches_the_moving_arm() {
         if !outcome.reached() {
             for o in &outcome.obstacles {
                 let c = o.centers.clone().unwrap_or_default();
-                let lo = c.iter().fold([9.0f64; 3], |m, p| [m[0].min(p[0]), m[1].min(p[1]), m[2].min(p[2])]);
-                let hi = c.iter().fold([-9.0f64; 3], |m, p| [m[0].max(p[0]), m[1].max(p[1]), m[2].max(p[2])]);
+                let lo = c.iter().fold([9.0f64; 3], |m, p| {
+                    [m[0].min(p[0]), m[1].min(p[1]), m[2].min(p[2])]
+                });
+                let hi = c.iter().fold([-9.0f64; 3], |m, p| {
+                    [m[0].max(p[0]), m[1].max(p[1]), m[2].max(p[2])]
+                });
                 let above = c.iter().filter(|p| p[2] > 0.005).count();
-                eprintln!("  left: {:?} {} cells ({above} above the table) {:?}..{:?}", o.label, c.len(), lo, hi);
+                eprintln!(
+                    "  left: {:?} {} cells ({above} above the table) {:?}..{:?}",
+                    o.label,
+                    c.len(),
+                    lo,
+                    hi
+                );
             }
         }
-        assert_eq!(moving, 0, "seed {seed}: contact while the arm moved: {:?}", outcome.events);
-        assert_eq!(rig.handle.controller().collisions(), 0, "seed {seed}: the static cell was hit");
+        assert_eq!(
+            moving, 0,
+            "seed {seed}: contact while the arm moved: {:?}",
+            outcome.events
+        );
+        assert_eq!(
+            rig.handle.controller().collisions(),
+            0,
+            "seed {seed}: the static cell was hit"
+        );
         match outcome.ending {
             Ending::GoalReached => reached += 1,
             Ending::GaveUp(_) => safe_stops += 1,
@@ -191,4 +218,102 @@ fn a_moving_forearm_never_touches_the_moving_arm() {
     eprintln!(
         "moving forearm, {runs} runs: goal reached {reached}, safe stop {safe_stops}; contacts while moving 0, with the arm at rest {at_rest_contacts}"
     );
+}
+
+/// A camera that misbehaves on a plan: after the 5th frame an old frame again (out of order),
+/// then a gap of 4 indices (dropped frames), then a frame stamped past the joint history (no
+/// joint state), and from the 12th frame on nothing at all (a stall) while the arm moves.
+struct Faulty<S> {
+    inner: S,
+    delivered: u64,
+    last: Option<evade_camera::TimedFrame>,
+}
+
+impl<S: evade_camera::FrameSource> evade_camera::FrameSource for Faulty<S> {
+    fn name(&self) -> String {
+        format!("faulty {}", self.inner.name())
+    }
+    fn period(&self) -> Option<f64> {
+        self.inner.period()
+    }
+    fn next_frame(
+        &mut self,
+        timeout: std::time::Duration,
+    ) -> Result<Option<evade_camera::TimedFrame>, evade_camera::SourceError> {
+        if self.delivered >= 12 {
+            std::thread::sleep(timeout);
+            return Err(evade_camera::SourceError::Timeout {
+                source_name: self.name(),
+                waited: timeout,
+            });
+        }
+        if self.delivered == 5
+            && let Some(old) = self.last.clone()
+        {
+            self.delivered += 1;
+            let mut again = old;
+            again.stamp -= 0.2;
+            return Ok(Some(again));
+        }
+        let Some(mut f) = self.inner.next_frame(timeout)? else {
+            return Ok(None);
+        };
+        self.delivered += 1;
+        if self.delivered > 6 {
+            f.index += 4;
+        }
+        if self.delivered == 8 {
+            f.stamp += 1.0;
+        }
+        self.last = Some(f.clone());
+        Ok(Some(f))
+    }
+}
+
+#[test]
+fn camera_faults_are_counted_and_a_stall_stops_the_arm() {
+    let cell = validation_1();
+    let goal = cell.goal.unwrap();
+    let mut rig = rig(&cell);
+    let cam = camera_of(&rig, &cell, vec![], 10.0);
+    let mut faulty = Faulty {
+        inner: cam,
+        delivered: 0,
+        last: None,
+    };
+    let config = evade_live::LiveConfig {
+        cnn: false,
+        ..evade_live::LiveConfig::default()
+    };
+    let outcome = run(&mut rig, &cell, &mut faulty, goal, &config, None);
+    drop(faulty);
+    for e in &outcome.events {
+        eprintln!("{:.3} {:?}", e.t, e.kind);
+    }
+    let c = outcome.counters;
+    eprintln!("{c:?}");
+    assert!(
+        matches!(
+            outcome.ending,
+            Ending::GaveUp(evade_live::GiveUp::CameraStalled { .. })
+        ),
+        "{:?}",
+        outcome.ending
+    );
+    assert_eq!(c.out_of_order, 1, "{c:?}");
+    assert!(c.dropped >= 4, "{c:?}");
+    // The frame stamped a second ahead of the joint history has no joint state: not used.
+    assert!(c.without_joints >= 1, "{c:?}");
+    assert!(outcome.sent.len() == 1, "nothing is sent after the stall");
+    // The arm is at rest and stays there; nothing touched the cell.
+    let still = rig
+        .handle
+        .controller()
+        .wait_until(std::time::Duration::from_secs(3), |s| {
+            s.snapshot.joints.qd.iter().all(|v| v.abs() < 1e-3)
+        });
+    assert!(still, "the arm did not stop after the stall");
+    assert_eq!(rig.handle.controller().collisions(), 0);
+    assert!(!outcome.reached());
+    rig.handle.stop();
 }

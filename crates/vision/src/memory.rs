@@ -499,7 +499,12 @@ impl WorldModel {
         }
         let obstacles = memory.obstacles.obstacles.clone();
         let remembered_cells = kept_cells.len();
-        tracing::debug!(remembered_cells, carved, unseen, "world model: remembered unknown space");
+        tracing::debug!(
+            remembered_cells,
+            carved,
+            unseen,
+            "world model: remembered unknown space"
+        );
         let remembered_space = (!kept_cells.is_empty()).then(|| {
             let size = kept_cells.iter().map(|c| c.1).fold(0.0, f64::max);
             Obstacle::voxels(

@@ -20,6 +20,8 @@ pub enum BenchCommand {
     Perceive(crate::cmd::perceive::BenchPerceiveArgs),
     /// RTDE client benchmark: streaming with 0 missed packages, register write→read latency.
     Rtde(BenchRtdeArgs),
+    /// The live loop: p50/p99 of frame → decision and frame → stop on a scripted scene.
+    Live(crate::cmd::live_bench::BenchLiveArgs),
 }
 
 /// Planning problem sets.
@@ -76,6 +78,7 @@ pub fn bench(command: &BenchCommand) -> Result<ExitCode> {
         BenchCommand::Plan(a) => bench_plan(a),
         BenchCommand::Rtde(a) => bench_rtde(a),
         BenchCommand::Perceive(a) => crate::cmd::perceive::bench_perceive(a),
+        BenchCommand::Live(a) => crate::cmd::live_bench::bench_live(a),
     }
 }
 

@@ -23,6 +23,7 @@ use evade_camera::sim_source::{ScriptedObject, SimCamera, SimCameraConfig};
 use evade_camera::{CameraInfo, Frame, RenderOptions};
 use evade_geometry::{Object, RobotBody, Scene, Shape};
 use evade_kinematics::{Arm, Joints, Pose};
+use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
 use evade_planner::Goal;
 use evade_report::{
     Figure, JointLimits, LatencyBudget, LatencyStage, ReportPage, SceneSection, SceneSummary,
@@ -32,7 +33,6 @@ use evade_seg::Segmenter;
 use evade_ur::execute::{Endpoints, ExecuteOptions, ExecutionReport, Method, RobotLink};
 use evade_ur::script::{ServojLayout, ServojParams};
 use evade_vision::PerceptionConfig;
-use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
 use evade_vision::memory::{MemoryConfig, SceneMemory};
 use glam::{DMat3, DVec3};
 
@@ -476,8 +476,7 @@ fn run_scene(
                     seed: motion.seed.wrapping_add(attempt),
                     ..motion.clone()
                 };
-                planned =
-                    pipeline::plan_motion(&world, &arm, &q_now, &Goal::Joints(goal), &other)?;
+                planned = pipeline::plan_motion(&world, &arm, &q_now, &Goal::Joints(goal), &other)?;
                 validated = pipeline::validate(planned.trajectory.clone(), &arm, &world)?;
                 placed = placement.place(&planned.trajectory.q);
                 if placed.is_ok() {
@@ -514,7 +513,11 @@ fn run_scene(
             &servoj_method(),
             &ExecuteOptions::default(),
         );
-        Executed::new(report.map_err(anyhow::Error::from), false, planned.trajectory.clone())
+        Executed::new(
+            report.map_err(anyhow::Error::from),
+            false,
+            planned.trajectory.clone(),
+        )
     } else {
         live_execute(
             &mut sim,
@@ -537,7 +540,13 @@ fn run_scene(
     }
     let executed = exec.report.is_some();
     let collisions = collisions + exec.script_contacts_moving;
-    let passed = executed && collisions == 0 && found.is_empty();
+    // Scene 5 passes with a safe stop too: a person's forearm may keep the path blocked, and
+    // then a stopped arm with a clear message is the right end (no contact while moving).
+    let finished = executed || (dynamic == Dynamic::MovingForearm && exec.safe_stop);
+    if dynamic == Dynamic::MovingForearm && exec.safe_stop {
+        notes.push("ended in a safe stop (a give-up rule), not at the goal".into());
+    }
+    let passed = finished && collisions == 0 && found.is_empty();
     let summary = SceneSummary {
         name: name.into(),
         obstacles_known: perceived.known(),
@@ -704,6 +713,7 @@ impl Executed {
                 trajectory,
                 error: None,
                 script_contacts_moving: 0,
+                safe_stop: false,
             },
             Err(e) => Executed {
                 report: None,
@@ -711,6 +721,7 @@ impl Executed {
                 trajectory,
                 error: Some(format!("{e:#}")),
                 script_contacts_moving: 0,
+                safe_stop: false,
             },
         }
     }
@@ -723,6 +734,8 @@ struct Executed {
     error: Option<String>,
     /// Contacts with scripted objects while the arm moved (scene 5).
     script_contacts_moving: u64,
+    /// The live loop ended in a give-up rule with the arm stopped.
+    safe_stop: bool,
 }
 
 /// Which kind of scene.
@@ -742,7 +755,9 @@ enum Dynamic {
 fn crossing_forearm(arm: &Arm, trajectory: &evade_planner::Trajectory) -> ScriptedObject {
     let n = trajectory.q.len();
     let mid = arm.fk(&trajectory.q[n / 2]).translation;
-    let ahead = arm.fk(&trajectory.q[(n / 2 + n / 20).min(n - 1)]).translation;
+    let ahead = arm
+        .fk(&trajectory.q[(n / 2 + n / 20).min(n - 1)])
+        .translation;
     let along = (ahead - mid).truncate().normalize_or(glam::DVec2::X);
     let across = DVec3::new(-along.y, along.x, 0.0);
     let (radius, height, speed, run_up) = (0.045, 0.30, 0.5, 0.6);
@@ -783,6 +798,7 @@ fn live_execute(
     figures: &mut Vec<Figure>,
     live_latency: &mut Vec<String>,
 ) -> Result<Executed> {
+    let moving = script.iter().any(|s| s.velocity != DVec3::ZERO);
     let clock = evade_live::Clock::start();
     let ports = sim.handle.ports();
     let endpoints = Endpoints {
@@ -800,9 +816,14 @@ fn live_execute(
             Some((j.q, j.qd))
         }),
     )?;
-    // Half the report camera's resolution: each frame is rendered, perceived and checked
-    // within the frame period on two cores.
-    let mut camera_config = SimCameraConfig::new(camera.half());
+    // Scene 4 watches through the report camera (the box's placement was checked with it);
+    // scene 5 at half its resolution, to keep up with a moving object on two cores.
+    let live_camera = if moving {
+        camera.half()
+    } else {
+        camera.clone()
+    };
+    let mut camera_config = SimCameraConfig::new(live_camera);
     camera_config.rate_hz = LIVE_RATE_HZ;
     let reader = evade_live::history::rtde_joint_reader(endpoints.rtde)?;
     let mut source = SimCamera::start(cell.clone(), script, camera_config, clock.origin(), reader)
@@ -828,7 +849,13 @@ fn live_execute(
         cnn_before_first_plan: segmenter.is_some(),
         ..evade_live::LiveConfig::default()
     };
-    let outcome = evade_live::run_live(&mut sim.link, &mut source, &Goal::Joints(first.0.q[first.0.q.len() - 1]), &inputs, &config)?;
+    let outcome = evade_live::run_live(
+        &mut sim.link,
+        &mut source,
+        &Goal::Joints(first.0.q[first.0.q.len() - 1]),
+        &inputs,
+        &config,
+    )?;
     drop(source);
     let counts = contacts.finish();
     for e in &outcome.events {
@@ -873,7 +900,9 @@ fn live_execute(
         .filter(|e| matches!(e.kind, evade_live::EventKind::PlanFailed { .. }))
         .count();
     if failed_plans > 0 {
-        notes.push(format!("{failed_plans} plan attempts found no path (the arm waited at rest)"));
+        notes.push(format!(
+            "{failed_plans} plan attempts found no path (the arm waited at rest)"
+        ));
     }
     notes.push(format!(
         "contacts with the moving/appearing objects: {} while the arm moved, {} with the arm at rest",
@@ -894,10 +923,13 @@ fn live_execute(
         .cloned()
         .unwrap_or_else(|| first.0.clone());
     let mut executed = match (&outcome.ending, outcome.reports.last()) {
-        (evade_live::Ending::GoalReached, Some(r)) => Executed::new(Ok(r.clone()), replanned, trajectory),
+        (evade_live::Ending::GoalReached, Some(r)) => {
+            Executed::new(Ok(r.clone()), replanned, trajectory)
+        }
         (ending, _) => Executed::new(Err(anyhow!("{ending:?}")), replanned, trajectory),
     };
     executed.script_contacts_moving = counts.moving;
+    executed.safe_stop = matches!(outcome.ending, evade_live::Ending::GaveUp(_));
     Ok(executed)
 }
 

@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod demo;
 pub mod kin;
+pub mod live_bench;
 pub mod perceive;
 pub mod plan;
 pub mod robot;

@@ -293,8 +293,14 @@ impl RunConfig {
                 self.robot.tcp.len()
             );
         }
-        if !(self.camera.rate_hz.is_finite() && self.camera.rate_hz > 0.0 && self.camera.rate_hz <= 1000.0) {
-            bail!("camera.rate_hz = {}: expected (0, 1000]", self.camera.rate_hz);
+        if !(self.camera.rate_hz.is_finite()
+            && self.camera.rate_hz > 0.0
+            && self.camera.rate_hz <= 1000.0)
+        {
+            bail!(
+                "camera.rate_hz = {}: expected (0, 1000]",
+                self.camera.rate_hz
+            );
         }
         for entry in &self.camera.script {
             entry.to_scripted().context("camera.script")?;
@@ -551,7 +557,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let outcome = match outcome {
         Ok(o) => o,
         Err(e) => {
-            let summary = json!({ "executed": false, "error": format!("{e:#}"), "collisions": collisions });
+            let summary =
+                json!({ "executed": false, "error": format!("{e:#}"), "collisions": collisions });
             println!("{summary}");
             if let Some(s) = sim {
                 s.stop();
@@ -656,9 +663,14 @@ fn frame_source(
         camera.rate_hz = config.camera.rate_hz;
         camera.noise_seed = Some(config.motion.seed);
         let reader = evade_live::history::rtde_joint_reader(endpoints.rtde)?;
-        let source =
-            evade_camera::sim_source::SimCamera::start(cell.clone(), script, camera, clock.origin(), reader)
-                .map_err(|e| anyhow!("camera: {e}"))?;
+        let source = evade_camera::sim_source::SimCamera::start(
+            cell.clone(),
+            script,
+            camera,
+            clock.origin(),
+            reader,
+        )
+        .map_err(|e| anyhow!("camera: {e}"))?;
         return Ok(Box::new(source));
     }
     let dir = PathBuf::from(&config.camera.source);
@@ -700,8 +712,13 @@ fn dry_run(
         segmenter,
         perception_config,
     )?;
-    let scene =
-        pipeline::planning_scene(cell, &perceived.obstacles, body, &joints, config.motion.padding);
+    let scene = pipeline::planning_scene(
+        cell,
+        &perceived.obstacles,
+        body,
+        &joints,
+        config.motion.padding,
+    );
     let world = pipeline::world(&scene, config.motion.padding)?;
     let planned = pipeline::plan_motion(&world, arm, q_now, goal, &config.motion)?;
     let validated = pipeline::validate(planned.trajectory.clone(), arm, &world)?;

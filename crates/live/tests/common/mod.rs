@@ -9,9 +9,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use evade_camera::CameraInfo;
 use evade_camera::scenario::default_camera;
 use evade_camera::sim_source::{ScriptedObject, SimCamera, SimCameraConfig};
-use evade_camera::CameraInfo;
 use evade_geometry::{RobotBody, Scene};
 use evade_kinematics::{Arm, Joints};
 use evade_live::stages::MotionConfig;
