@@ -15,12 +15,11 @@ use evade_kinematics::{Arm, Joints, Pose};
 use evade_planner::Goal;
 use evade_seg::Segmenter;
 use evade_vision::PerceptionConfig;
-use evade_vision::memory::{MemoryUpdate, SceneMemory, TrackedObstacle};
+use evade_vision::memory::{MemoryUpdate, SceneMemory};
 use glam::DVec3;
 
 use crate::LiveError;
 use crate::stages::{self as pipeline, MotionConfig, Perceived};
-use crate::watch::{Margin, check_world};
 
 type Result<T> = std::result::Result<T, LiveError>;
 
@@ -97,31 +96,9 @@ impl<'a> Eyes<'a> {
             &PerceptionConfig::default(),
         )?;
         let fused = memory.update(&frame, &perceived.obstacles);
-        // The world as the live loop plans in it first: obstacles at rest grown by the
-        // margin's constant and the plan clearance.
-        let tracked: Vec<TrackedObstacle> = fused
-            .obstacles
-            .obstacles
-            .iter()
-            .map(|o| TrackedObstacle {
-                obstacle: o.clone(),
-                id: 0,
-                speed: 0.0,
-                first_seen: 0.0,
-            })
-            .collect();
-        let world = check_world(
-            self.cell,
-            &tracked,
-            self.body,
-            q,
-            self.padding,
-            &Margin {
-                constant: Margin::default().constant + crate::LiveConfig::default().plan_clearance,
-                ..Margin::default()
-            },
-            0.0,
-        )?;
+        let scene =
+            pipeline::planning_scene(self.cell, &fused.obstacles, self.body, q, self.padding);
+        let world = pipeline::world(&scene, self.padding)?;
         Ok(Look {
             frame,
             perceived,

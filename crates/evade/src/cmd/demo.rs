@@ -23,7 +23,7 @@ use evade_camera::sim_source::{ScriptedObject, SimCamera, SimCameraConfig};
 use evade_camera::{CameraInfo, Frame, RenderOptions};
 use evade_geometry::{Object, RobotBody, Scene, Shape};
 use evade_kinematics::{Arm, Joints, Pose};
-use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
+use evade_live::scene4::{APPEAR_FRACTION, Eyes, Look, Placement};
 use evade_planner::Goal;
 use evade_report::{
     Figure, JointLimits, LatencyBudget, LatencyStage, ReportPage, SceneSection, SceneSummary,
@@ -453,10 +453,11 @@ fn run_scene(
     memory.update(&frame, &perceived.obstacles);
     let mut figures = Vec::new();
     let mut script: Vec<ScriptedObject> = Vec::new();
+    let eyes = Eyes::new(truth, camera, &body, segmenter, motion.padding);
+    let mut appearing: Option<Object> = None;
     match dynamic {
         Dynamic::Static => {}
         Dynamic::AppearingBox => {
-            let eyes = Eyes::new(truth, camera, &body, segmenter, motion.padding);
             let placement = Placement {
                 eyes: &eyes,
                 arm: &arm,
@@ -488,14 +489,7 @@ fn run_scene(
             }
             let object = placed?;
             physical.objects.push(object.clone());
-            // Seen from shortly after the motion starts (the loop's first frames and a
-            // validation in); physically there from the start.
-            script.push(ScriptedObject {
-                object,
-                appear_s: 0.3 + planned.trajectory.duration() * APPEAR_FRACTION,
-                leave_s: None,
-                velocity: DVec3::ZERO,
-            });
+            appearing = Some(object);
             // Restart the simulator with the box physically present.
             drop(sim);
             sim = start_sim(&physical, &q_now)?;
@@ -506,7 +500,25 @@ fn run_scene(
     }
 
     // 6. Execute (scenes 4 and 5: the live loop watches every frame, stops and replans).
-    let exec = if script.is_empty() {
+    let exec = if let Some(object) = &appearing {
+        // Scene 4 keeps its one-stop watcher (a render every 50 ms, a dashboard stop, one
+        // replan in a one-shot world): through the live loop its replan from the stop often
+        // finds no path within the give-up time (see the report of issue 18).
+        execute_with_replanning(
+            &mut sim,
+            truth,
+            &eyes,
+            object,
+            &arm,
+            motion,
+            seed,
+            &validated,
+            &planned.plan.path.waypoints,
+            memory,
+            &mut notes,
+            &mut figures,
+        )?
+    } else if script.is_empty() {
         let report = pipeline::execute(
             &mut sim.link,
             &validated,
@@ -935,3 +947,189 @@ fn live_execute(
 
 /// The live loop's simulated camera rate in the demo, Hz.
 const LIVE_RATE_HZ: f64 = 10.0;
+
+/// Index of the trajectory sample nearest to `q` (joint distance).
+fn nearest_sample(samples: &[Joints], q: &Joints) -> usize {
+    samples
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            evade_kinematics::joint_distance(a.1, q)
+                .total_cmp(&evade_kinematics::joint_distance(b.1, q))
+        })
+        .map_or(0, |(i, _)| i)
+}
+
+/// Scene 4: execute while perceiving; once the new box is seen on the remaining path, stop
+/// the robot (dashboard `stop`, as an operator's PC would) and replan from where it stopped.
+///
+/// The watcher renders the camera at the simulator's actual joints (the simulated camera sees
+/// the real arm), perceives, and checks the rest of the trajectory (certified segment checks)
+/// against the newly perceived obstacles. The box is physically present in the simulator's
+/// ground truth from the start, so a late or missed stop shows up as a collision.
+#[allow(clippy::too_many_arguments)]
+fn execute_with_replanning(
+    sim: &mut Sim,
+    cell: &Scene,
+    eyes: &Eyes,
+    object: &Object,
+    arm: &Arm,
+    motion: &MotionConfig,
+    seed: u64,
+    first: &evade_ur::execute::ValidatedTrajectory,
+    waypoints: &[Joints],
+    memory: SceneMemory,
+    notes: &mut Vec<String>,
+    figures: &mut Vec<Figure>,
+) -> Result<Executed> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    let appear_after = first.trajectory().duration() * APPEAR_FRACTION;
+    let mut seen_world = cell.clone();
+    seen_world.objects.push(object.clone());
+    let stop_requested = AtomicBool::new(false);
+    let done = AtomicBool::new(false);
+    let controller = sim.handle.controller();
+    let dashboard_addr = sim.handle.ports().dashboard;
+    let samples = first.trajectory().q.clone();
+    // The trajectory passes through each path waypoint (at rest, rest-to-rest segments): the
+    // sample index of each, so that the rest of the path is "where the robot is, then the
+    // waypoints still ahead" — a few certified segment checks instead of thousands.
+    let waypoint_at: Vec<usize> = waypoints
+        .iter()
+        .map(|w| nearest_sample(&samples, w))
+        .collect();
+
+    let (first_result, watch_note) = std::thread::scope(|scope| {
+        let watcher = scope.spawn(|| -> Result<Option<String>> {
+            let mut watch_memory = memory.clone();
+            let t0 = Instant::now();
+            while !done.load(Ordering::Acquire) {
+                std::thread::sleep(Duration::from_millis(50));
+                if t0.elapsed().as_secs_f64() < appear_after {
+                    continue;
+                }
+                let q = controller.status().snapshot.joints.q;
+                let Look { perceived, world, .. } =
+                    eyes.look("scene4-watch", seed + 1, &seen_world, &q, &mut watch_memory)?;
+                // The rest of the path from the sample nearest to where the robot is.
+                let nearest = nearest_sample(&samples, &q);
+                let mut rest = vec![samples[nearest]];
+                rest.extend(
+                    waypoints
+                        .iter()
+                        .zip(&waypoint_at)
+                        .filter(|(_, at)| **at > nearest)
+                        .map(|(w, _)| *w),
+                );
+                let blocked = rest.windows(2).find(|w| !world.motion_free(&w[0], &w[1]));
+                if let Some(w) = blocked {
+                    stop_requested.store(true, Ordering::Release);
+                    let mut dash = evade_ur::dashboard::DashboardClient::connect(dashboard_addr, Duration::from_secs(2))
+                        .map_err(|e| anyhow!("dashboard: {e}"))?;
+                    dash.stop().map_err(|e| anyhow!("dashboard stop: {e}"))?;
+                    let reason = world
+                        .first_collision_on_motion(&w[0], &w[1])
+                        .map_or_else(|| "not certified free".to_string(), |(_, c)| c.to_string());
+                    return Ok(Some(format!(
+                        "new obstacle seen {:.2} s into the motion ({} obstacles perceived); remaining path blocked ({reason}): robot stopped",
+                        t0.elapsed().as_secs_f64(),
+                        perceived.obstacles.obstacles.len()
+                    )));
+                }
+            }
+            Ok(None)
+        });
+        let result = pipeline::execute(
+            &mut sim.link,
+            first,
+            &servoj_method(),
+            &ExecuteOptions::default(),
+        )
+        .map_err(anyhow::Error::from);
+        done.store(true, Ordering::Release);
+        let note = watcher
+            .join()
+            .map_err(|_| anyhow!("watcher thread panicked"))?;
+        Ok::<_, anyhow::Error>((result, note))
+    })?;
+    let watch_note = watch_note?;
+    if !stop_requested.load(Ordering::Acquire) {
+        if first_result.is_ok() {
+            notes.push("the new box never blocked the remaining path".into());
+        }
+        return Ok(Executed::new(
+            first_result,
+            false,
+            first.trajectory().clone(),
+        ));
+    }
+    if let Some(n) = watch_note {
+        notes.push(n);
+    }
+    // Wait for the arm to come to rest, then replan from where it is.
+    let still = controller.wait_until(Duration::from_secs(5), |s| {
+        s.snapshot.joints.qd.iter().all(|v| v.abs() < 1e-3)
+    });
+    if !still {
+        bail!("the robot did not come to rest after the stop");
+    }
+    let goal = first.goal();
+    let q_now = pipeline::read_joints(&sim.link)?;
+    let mut memory = memory;
+    let Look {
+        frame,
+        perceived,
+        fused,
+        world,
+    } = eyes.look("scene4-replan", seed + 2, &seen_world, &q_now, &mut memory)?;
+    figures.push(Figure {
+        caption:
+            "Scene 4, the frame the replan used: the new box in view, the robot where it stopped"
+                .into(),
+        image: to_report_image(&frame.color)?,
+    });
+    if let Ok(image) = overlay(&frame, &perceived) {
+        figures.push(Figure {
+            caption: "Scene 4, what perception made of it (before the scene memory restores hidden known objects)".into(),
+            image,
+        });
+    }
+    tracing::debug!(
+        obstacles = %serde_json::to_string(&fused.obstacles).unwrap_or_default(),
+        kept = ?fused.kept,
+        explained_unknowns = fused.explained_unknowns,
+        "scene 4: obstacles for the replan"
+    );
+    if !fused.kept.is_empty() {
+        notes.push(format!(
+            "remembered {} (hidden behind the new box; {} unknown slivers of it dropped)",
+            fused
+                .kept
+                .iter()
+                .map(|l| l.name())
+                .collect::<Vec<_>>()
+                .join(", "),
+            fused.explained_unknowns
+        ));
+    }
+    let replanned = pipeline::plan_motion(&world, arm, &q_now, &Goal::Joints(goal), motion)?;
+    let validated = pipeline::validate(replanned.trajectory.clone(), arm, &world)?;
+    notes.push(format!(
+        "replanned from {:?} in {:.0} µs around {} obstacles",
+        q_now.map(|v| (v * 1000.0).round() / 1000.0),
+        replanned.plan.stats.plan_us,
+        perceived.obstacles.obstacles.len()
+    ));
+    let result = pipeline::execute(
+        &mut sim.link,
+        &validated,
+        &servoj_method(),
+        &ExecuteOptions::default(),
+    );
+    Ok(Executed::new(
+        result.map_err(anyhow::Error::from),
+        true,
+        replanned.trajectory,
+    ))
+}
