@@ -6,9 +6,9 @@
 //! loaded** (any contact raises a protective stop and counts as a collision), renders the
 //! camera frame at the robot's actual joints (read over RTDE), perceives, plans in the
 //! perceived scene, validates, executes over RTDE/URScript with monitoring, and writes
-//! `report/index.html` + `report/summary.json`. Scenes 4 and 5 (an object appears on the
-//! path; an object crosses it) run through the live loop (`evade_live::run_live`), whose
-//! timeline (first sightings, stops, replans) goes into the report's notes.
+//! `report/index.html` + `report/summary.json`. Scene 5 (an object crosses the path) runs
+//! through the live loop (`evade_live::run_live`), whose timeline (first sightings, stops,
+//! replans) goes into the report's notes; scene 4 keeps its one-stop watcher.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
