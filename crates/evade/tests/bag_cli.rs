@@ -100,3 +100,70 @@ fn a_simulated_bag_perceives_like_its_frame_directories() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("frame directory"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `evade run --frames BAG`: a recorded bag of validation scene 2 (its two known cylinders,
+/// the arm at the scene's start) is played through the live loop's source on the loop clock;
+/// the dry run perceives its first frame, plans and validates. `--as-fast-as-possible` is for
+/// bags only.
+#[test]
+fn run_plays_a_bag_through_the_loop_source() {
+    use evade_bag::{BagRecorder, RecorderOptions};
+    use evade_camera::{RenderOptions, TimedFrame, scenario};
+    let dir = temp("run");
+    let bag = dir.join("recorded.mcap");
+    let scene = scenario::validation_2();
+    let q = scene.start.expect("validation 2 has a start");
+    let camera = scenario::default_camera(true);
+    let mut rec = BagRecorder::create(&bag, RecorderOptions::default()).unwrap();
+    for k in 0..2u32 {
+        let (frame, _) = scenario::render_scene(
+            "validation-2",
+            Some(u64::from(k)),
+            &scene,
+            &q,
+            &camera,
+            &RenderOptions::kinect_v2(u64::from(k)),
+        );
+        rec.record_frame(&TimedFrame {
+            index: u64::from(k),
+            stamp: 1.7e9 + f64::from(k) / 30.0,
+            joints: Some(q),
+            frame,
+        })
+        .unwrap();
+    }
+    rec.finish().unwrap();
+
+    for fast in [true, false] {
+        let mut cmd = evade();
+        cmd.args(["run", "--robot", "sim", "--dry-run", "--frames"])
+            .arg(&bag);
+        if fast {
+            cmd.arg("--as-fast-as-possible");
+        }
+        let out = ok(&mut cmd);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let line = stdout.lines().last().expect("a JSON line");
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(v["obstacles_known"], 2, "{v}");
+        assert_eq!(v["executed"], false);
+    }
+
+    let o = evade()
+        .args([
+            "run",
+            "--robot",
+            "sim",
+            "--dry-run",
+            "--as-fast-as-possible",
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--as-fast-as-possible is for a bag"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -47,6 +47,9 @@
 //! safety system in the ISO 13849 sense: the controller's own protective stop stays the last
 //! line.
 //!
+//! - **Recorded streams** (a bag, stamped frame directories) are put on the loop's clock by
+//!   [`rebase::OnLoopClock`] so that frame ages and stalls mean the same as for a live camera.
+//!
 //! Main types: [`run_live`], [`LiveConfig`], [`LiveOutcome`], [`Event`], [`FrameTiming`],
 //! [`watch::Margin`], [`history::JointHistory`], [`LiveError`].
 
@@ -55,12 +58,14 @@
 pub mod contacts;
 pub mod history;
 pub mod latency;
+pub mod rebase;
 mod run;
 pub mod scene4;
 pub mod stages;
 pub mod watch;
 
 pub use latency::{FrameTiming, LatencySummary};
+pub use rebase::{OnLoopClock, Rebase};
 pub use run::{
     Ending, Event, EventKind, FrameCounters, GiveUp, LiveConfig, LiveInputs, LiveOutcome, run_live,
 };

@@ -121,8 +121,8 @@ pub struct CellConfig {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraConfig {
-    /// `sim` (render the simulated camera of the cell) or a frame directory, or a directory
-    /// of frame directories (used in name order; the last is the one planned on).
+    /// `sim` (render the simulated camera of the cell), a frame directory, a directory of
+    /// frame directories (used in name order), or a ROS 2 bag (`*.mcap`).
     pub source: String,
     /// Simulated camera at 960×540 instead of 1920×1080.
     pub half_resolution: bool,
@@ -347,9 +347,14 @@ pub struct RunArgs {
     /// Robot controller host (overrides robot.host; `sim` = simulated controller).
     #[arg(long, value_name = "HOST")]
     pub robot: Option<String>,
-    /// Frame directory or directory of frame directories (overrides camera.source).
-    #[arg(long, value_name = "DIR")]
+    /// Frame directory, directory of frame directories, or a ROS 2 bag (`*.mcap`; the bag
+    /// reader's defaults: RealSense topics, camera pose from /tf_static and /tf, joints from
+    /// /joint_states) (overrides camera.source).
+    #[arg(long, value_name = "DIR|BAG")]
     pub frames: Option<String>,
+    /// Play a bag as fast as the loop takes its frames instead of at recorded speed.
+    #[arg(long)]
+    pub as_fast_as_possible: bool,
     /// Goal joints `q1,..,q6` in radians (overrides the task).
     #[arg(long, value_name = "Q1,..,Q6", allow_hyphen_values = true)]
     pub goal: Option<String>,
@@ -488,7 +493,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         .map(|e| e.to_scripted())
         .collect::<std::result::Result<_, _>>()
         .context("camera.script")?;
-    let mut source = frame_source(&config, &cell, script, &endpoints, clock)?;
+    let mut source = frame_source(
+        &config,
+        &cell,
+        script,
+        &endpoints,
+        clock,
+        args.as_fast_as_possible,
+    )?;
 
     if args.dry_run {
         return dry_run(
@@ -655,7 +667,28 @@ fn frame_source(
     script: Vec<evade_camera::sim_source::ScriptedObject>,
     endpoints: &Endpoints,
     clock: evade_live::Clock,
+    as_fast_as_possible: bool,
 ) -> Result<Box<dyn evade_camera::FrameSource>> {
+    if config.camera.source.ends_with(".mcap") {
+        let (playback, rebase) = if as_fast_as_possible {
+            (
+                evade_bag::Playback::AsFastAsPossible,
+                evade_live::Rebase::AtDelivery,
+            )
+        } else {
+            (
+                evade_bag::Playback::RecordedSpeed,
+                evade_live::Rebase::KeepSpacing,
+            )
+        };
+        let path = PathBuf::from(&config.camera.source);
+        let bag = evade_bag::BagSource::open(&path, &evade_bag::BagOptions::default(), playback)
+            .map_err(|e| anyhow!("camera.source: {e}"))?;
+        return Ok(Box::new(evade_live::OnLoopClock::new(bag, clock, rebase)));
+    }
+    if as_fast_as_possible {
+        bail!("--as-fast-as-possible is for a bag (`--frames FILE.mcap`)");
+    }
     if config.camera.source == "sim" {
         let mut camera = evade_camera::sim_source::SimCameraConfig::new(
             evade_camera::scenario::default_camera(config.camera.half_resolution),
