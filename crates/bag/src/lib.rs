@@ -68,15 +68,7 @@ pub use write::{
     RunEventKind,
 };
 
-/// The UR joint names, base first (ur_description, ur_robot_driver).
-pub const UR_JOINT_NAMES: [&str; 6] = [
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-];
+pub use evade_kinematics::UR_JOINT_NAMES;
 
 /// The robot base frame of evade: ur_description's `base` (the controller's base frame;
 /// `base_link` is the same origin turned by π about z).

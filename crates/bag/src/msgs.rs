@@ -78,10 +78,12 @@ impl<'a> Image<'a> {
     /// Decodes the whole message.
     pub fn decode(payload: &'a [u8]) -> Result<Image<'a>, CdrError> {
         let mut r = CdrReader::new(payload)?;
-        let header = Header::read(&mut r)?;
-        let height = r.u32("height")?;
-        let width = r.u32("width")?;
-        let encoding = r.string("encoding")?;
+        let ImageHeader {
+            header,
+            height,
+            width,
+            encoding,
+        } = ImageHeader::read(&mut r)?;
         let is_bigendian = r.bool("is_bigendian")?;
         let step = r.u32("step")?;
         let data = r.bytes("data")?;
@@ -98,17 +100,7 @@ impl<'a> Image<'a> {
 
     /// Decodes the header, size and encoding only (the pixels are not checked).
     pub fn decode_header(payload: &[u8]) -> Result<ImageHeader, CdrError> {
-        let mut r = CdrReader::new(payload)?;
-        let header = Header::read(&mut r)?;
-        let height = r.u32("height")?;
-        let width = r.u32("width")?;
-        let encoding = r.string("encoding")?;
-        Ok(ImageHeader {
-            header,
-            height,
-            width,
-            encoding,
-        })
+        ImageHeader::read(&mut CdrReader::new(payload)?)
     }
 
     /// Encodes the message (little endian).
@@ -136,6 +128,18 @@ pub struct ImageHeader {
     pub width: u32,
     /// Pixel encoding.
     pub encoding: String,
+}
+
+impl ImageHeader {
+    /// The fields an `Image` message starts with.
+    fn read(r: &mut CdrReader<'_>) -> Result<ImageHeader, CdrError> {
+        Ok(ImageHeader {
+            header: Header::read(r)?,
+            height: r.u32("height")?,
+            width: r.u32("width")?,
+            encoding: r.string("encoding")?,
+        })
+    }
 }
 
 /// `sensor_msgs/CameraInfo` (the fields evade uses, plus `r` and `p` to write a complete one).

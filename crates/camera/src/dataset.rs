@@ -43,6 +43,24 @@ pub fn frame_seed(seed: u64, index: usize) -> u64 {
     mix64(seed ^ mix64(index as u64 ^ 0x5eed_f4a3_e000_0000))
 }
 
+/// Frame `index` of the dataset `params` describes, with its ground truth (what
+/// [`generate_dataset`] writes as `frame_NNNNNN/`).
+pub fn render_frame(
+    params: &DatasetParams,
+    index: usize,
+) -> (crate::Frame, crate::scenario::Truth) {
+    let seed = frame_seed(params.seed, index);
+    let sampled = random_scene(seed, &params.scenes);
+    render_scene(
+        "random",
+        Some(seed),
+        &sampled.scene,
+        &sampled.joints,
+        &sampled.camera,
+        &sampled.options,
+    )
+}
+
 /// Directory of frame `index` under `root`: `frame_000042`.
 pub fn frame_dir(root: &Path, index: usize) -> PathBuf {
     root.join(format!("frame_{index:06}"))
@@ -90,16 +108,7 @@ pub fn generate_dataset(
                 on_frame();
                 return Ok(false);
             }
-            let seed = frame_seed(params.seed, index);
-            let sampled = random_scene(seed, &params.scenes);
-            let (frame, truth) = render_scene(
-                "random",
-                Some(seed),
-                &sampled.scene,
-                &sampled.joints,
-                &sampled.camera,
-                &sampled.options,
-            );
+            let (frame, truth) = render_frame(params, index);
             let mut files: Vec<(&str, Vec<u8>)> = frame::encode_frame(&frame)?;
             files.push((TRUTH_FILE, truth.to_json().into_bytes()));
             frame::write_files_atomically(&dir, &files)?;

@@ -251,15 +251,7 @@ impl RobotBody {
                 *v = acc;
             }
         }
-        let names = [
-            "shoulder_pan_joint",
-            "shoulder_lift_joint",
-            "elbow_joint",
-            "wrist_1_joint",
-            "wrist_2_joint",
-            "wrist_3_joint",
-        ]
-        .map(String::from);
+        let names = evade_kinematics::UR_JOINT_NAMES.map(String::from);
         // Built-in models are valid and have < 64 links and few spheres.
         Self::assemble(
             model.name.clone(),

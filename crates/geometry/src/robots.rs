@@ -5,8 +5,6 @@
 //! binary depend on anything beside the repository. A scene file names one with
 //! `urdf = "builtin:NAME"` (its SRDF comes with it); the command line takes the same names.
 
-use std::path::Path;
-
 use crate::{GeometryError, RobotBody};
 
 /// A URDF + SRDF pair embedded in the binary.
@@ -61,18 +59,12 @@ impl BuiltinRobot {
             )),
         )
     }
-
-    /// Where the repository keeps the files this robot was embedded from, relative to `root`
-    /// (the repository root), for tools that want the files themselves.
-    pub fn files_under(&self, root: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
-        let dir = root.join("robots");
-        (dir.join(self.urdf_file), dir.join(self.srdf_file))
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     #[test]
     fn every_builtin_robot_parses_and_is_found_by_name() {
@@ -92,9 +84,10 @@ mod tests {
     fn embedded_text_is_the_repository_file() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         for robot in BUILTIN_ROBOTS {
-            let (urdf, srdf) = robot.files_under(&root);
-            assert_eq!(std::fs::read_to_string(urdf).unwrap(), robot.urdf);
-            assert_eq!(std::fs::read_to_string(srdf).unwrap(), robot.srdf);
+            let dir = root.join("robots");
+            let read = |file: &str| std::fs::read_to_string(dir.join(file)).unwrap();
+            assert_eq!(read(robot.urdf_file), robot.urdf);
+            assert_eq!(read(robot.srdf_file), robot.srdf);
         }
     }
 }

@@ -98,7 +98,9 @@ pub use ik::{
     Singularity, WRIST_SINGULAR_EPS, equivalents_in_limits, joint_distance, nearest_equivalent,
     wrap_angle,
 };
-pub use model::{BUILTIN_MODELS, DH_ALPHA, Dh, Joints, MOVEJ_DEFAULT_ACCELERATION, RobotModel};
+pub use model::{
+    BUILTIN_MODELS, DH_ALPHA, Dh, Joints, MOVEJ_DEFAULT_ACCELERATION, RobotModel, UR_JOINT_NAMES,
+};
 pub use pose::{
     Pose, check_rotation, rotation_angle, rotation_from_rotvec, rotation_from_rpy,
     rotvec_from_rotation, rpy_from_rotation,

@@ -56,6 +56,17 @@ const LIMITS_360: [[f64; 2]; 6] = [[-TAU, TAU]; 6];
 const DEG180: f64 = PI;
 const DEG360: f64 = TAU;
 const DEG120: f64 = 2.0 * PI / 3.0;
+/// The UR joint names, base first, as Universal Robots' description files (ur_description,
+/// ur_robot_driver, MoveIt configurations) name them.
+pub const UR_JOINT_NAMES: [&str; 6] = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+];
+
 /// URScript `movej`'s default joint acceleration, rad/s².
 pub const MOVEJ_DEFAULT_ACCELERATION: f64 = 1.4;
 

@@ -15,7 +15,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use evade_kinematics::Joints;
-use evade_ur::rtde::{RtdeClient, RtdeOptions, StreamOptions};
+use evade_ur::rtde::{RtdeClient, RtdeOptions, RtdeStream, StreamOptions};
 use evade_ur::state::SafetyMode;
 
 use crate::{Clock, LiveError};
@@ -141,25 +141,12 @@ impl RtdeWatch {
         clock: Clock,
         stale_after: Duration,
     ) -> Result<RtdeWatch, LiveError> {
-        let robot = |e: evade_ur::UrError| LiveError::Robot(format!("RTDE watch at {rtde}: {e}"));
-        let mut client = RtdeClient::connect(
+        let stream = rtde_stream(
             rtde,
-            &RtdeOptions {
-                timeout: Duration::from_secs(2),
-                prefer_v2: true,
-            },
-        )
-        .map_err(robot)?;
-        let frequency = client.controller_version().max_frequency();
-        client
-            .setup_outputs(
-                &["timestamp", "actual_q", "actual_qd", "safety_mode"],
-                frequency,
-            )
-            .map_err(robot)?;
-        let stream = client
-            .start_streaming(StreamOptions { stale_after })
-            .map_err(robot)?;
+            &["timestamp", "actual_q", "actual_qd", "safety_mode"],
+            stale_after,
+            "RTDE watch",
+        )?;
         let stop = Arc::new(AtomicBool::new(false));
         let stop_flag = stop.clone();
         let thread = std::thread::Builder::new()
@@ -203,13 +190,15 @@ impl Drop for RtdeWatch {
     }
 }
 
-/// A joint reader for the simulated camera: the newest `actual_q` of an RTDE connection of
-/// its own (`None` while there is none or it is older than 100 ms).
-pub fn rtde_joint_reader(
+/// An RTDE connection of its own to `rtde` streaming `variables` at the controller's full
+/// rate (`what` names it in errors).
+fn rtde_stream(
     rtde: SocketAddr,
-) -> Result<Box<dyn FnMut() -> Option<Joints> + Send>, LiveError> {
-    let robot =
-        |e: evade_ur::UrError| LiveError::Robot(format!("RTDE for the camera at {rtde}: {e}"));
+    variables: &[&str],
+    stale_after: Duration,
+    what: &str,
+) -> Result<RtdeStream, LiveError> {
+    let robot = |e: evade_ur::UrError| LiveError::Robot(format!("{what} at {rtde}: {e}"));
     let mut client = RtdeClient::connect(
         rtde,
         &RtdeOptions {
@@ -219,14 +208,23 @@ pub fn rtde_joint_reader(
     )
     .map_err(robot)?;
     let frequency = client.controller_version().max_frequency();
+    client.setup_outputs(variables, frequency).map_err(robot)?;
     client
-        .setup_outputs(&["actual_q"], frequency)
-        .map_err(robot)?;
-    let stream = client
-        .start_streaming(StreamOptions {
-            stale_after: Duration::from_millis(100),
-        })
-        .map_err(robot)?;
+        .start_streaming(StreamOptions { stale_after })
+        .map_err(robot)
+}
+
+/// A joint reader for the simulated camera: the newest `actual_q` of an RTDE connection of
+/// its own (`None` while there is none or it is older than 100 ms).
+pub fn rtde_joint_reader(
+    rtde: SocketAddr,
+) -> Result<Box<dyn FnMut() -> Option<Joints> + Send>, LiveError> {
+    let stream = rtde_stream(
+        rtde,
+        &["actual_q"],
+        Duration::from_millis(100),
+        "RTDE for the camera",
+    )?;
     Ok(Box::new(move || {
         stream
             .latest()

@@ -434,7 +434,7 @@ pub fn run_live(
         let frames = std::thread::Builder::new()
             .name("live-frames".into())
             .spawn_scoped(scope, || {
-                frame_thread(
+                let result = frame_loop(
                     source,
                     &shared,
                     &history,
@@ -443,7 +443,11 @@ pub fn run_live(
                     config,
                     cnn_rx,
                     segmenter.is_some(),
-                )
+                );
+                if let Err(e) = &result {
+                    stop_after_failure(e, &mut stopper, &shared);
+                }
+                Ok::<(), LiveError>(())
             })
             .map_err(|e| LiveError::Thread(format!("frame thread: {e}")))?;
         let cnn = match segmenter {
@@ -846,31 +850,15 @@ fn wait_for_rest(history: &JointHistory, config: &LiveConfig, timeout: Duration)
     None
 }
 
-/// [`frame_loop`], and on its error a stop and the give-up: the arm never moves unwatched.
-#[allow(clippy::too_many_arguments)]
-fn frame_thread(
-    source: &mut dyn FrameSource,
-    shared: &Shared,
-    history: &JointHistory,
-    stopper: &mut Stopper,
-    inputs: &LiveInputs,
-    config: &LiveConfig,
-    cnn_rx: mpsc::Receiver<(Vec<Obstacle>, f64)>,
-    cnn: bool,
-) -> Result<(), LiveError> {
-    let result = frame_loop(
-        source, shared, history, stopper, inputs, config, cnn_rx, cnn,
-    );
-    if let Err(e) = &result {
-        if let Err(stop) = stopper.send() {
-            tracing::error!("{stop}");
-        }
-        shared.stop_sent.store(true, Ordering::Release);
-        shared.give_up(GiveUp::CameraFailed(format!(
-            "the frame thread failed: {e}"
-        )));
+/// The frame thread failed: stop and give up, so that the arm never moves unwatched.
+fn stop_after_failure(e: &LiveError, stopper: &mut Stopper, shared: &Shared) {
+    if let Err(stop) = stopper.send() {
+        tracing::error!("{stop}");
     }
-    Ok(())
+    shared.stop_sent.store(true, Ordering::Release);
+    shared.give_up(GiveUp::CameraFailed(format!(
+        "the frame thread failed: {e}"
+    )));
 }
 
 /// The frame thread: every frame → joints at its stamp → label-free perception → world model

@@ -17,15 +17,7 @@ use saphyr::{LoadableYamlNode, Scalar, Yaml};
 
 use crate::PlanError;
 
-/// UR joint names, base first (Universal Robots' description files).
-pub const UR_JOINT_NAMES: [&str; 6] = [
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-];
+pub use evade_kinematics::UR_JOINT_NAMES;
 
 /// The parts of a `MotionPlanRequest` evade plans.
 #[derive(Clone, Debug, PartialEq)]

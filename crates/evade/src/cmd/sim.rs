@@ -376,21 +376,12 @@ fn dataset_mcap(args: &DatasetArgs, params: &DatasetParams) -> Result<ExitCode> 
     )?;
     let bar = indicatif::ProgressBar::new(args.count as u64);
     for index in 0..args.count {
-        let seed = dataset::frame_seed(params.seed, index);
-        let sampled = scenario::random_scene(seed, &params.scenes);
-        let (frame, truth) = scenario::render_scene(
-            "random",
-            Some(seed),
-            &sampled.scene,
-            &sampled.joints,
-            &sampled.camera,
-            &sampled.options,
-        );
+        let (frame, truth) = dataset::render_frame(params, index);
         let stamp = BAG_EPOCH_S + index as f64 / args.frame_rate;
         recorder.record_frame(&evade_camera::TimedFrame {
             index: index as u64,
             stamp,
-            joints: Some(sampled.joints),
+            joints: Some(truth.joints),
             frame,
         })?;
         recorder
