@@ -124,14 +124,17 @@ fn train_fine_tune_eval_predict() {
     let accuracy = report["report"]["global_accuracy"].as_f64().unwrap();
     assert!(accuracy > 0.99, "{report}");
 
-    // A boundary refiner for the RGB-D network, on the frames its split did not train on;
-    // it loads onto that network, and is refused by another.
+    // A boundary refiner for the shipped network (a one-epoch toy network may paint one
+    // class everywhere, leaving no boundary band to learn from), on the frames its split did
+    // not train on; it loads onto that network, and is refused by another.
+    let shipped =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../seg/weights/deeplab_r18.safetensors");
     let refiner = dir.join("refine.safetensors");
     let out = evade()
         .args(["seg", "train-refine", "--data"])
         .arg(&data)
         .arg("--weights")
-        .arg(&rgbd)
+        .arg(&shipped)
         .args([
             "--samples-per-frame",
             "400",
@@ -159,23 +162,30 @@ fn train_fine_tune_eval_predict() {
             .output()
             .unwrap()
     };
-    let out = eval_refined(&rgbd);
+    let out = eval_refined(&shipped);
     ok(&out);
     // A class's offset, calibrated on the same frames (a test; real tuning frames are
     // separate). The class: one the briefly trained network gets partly right, per the
-    // evaluation just run; asking for the recall it has at offset 0 chooses offset 0.
+    // evaluation just run, or else one it misses entirely (which of the two a one-epoch
+    // network gives depends on the CPU's floating-point paths); asking for the recall it has
+    // at offset 0 chooses offset 0, and a recall of 1 is out of reach at offset 0.
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let (class, id, recall) = report["report"]["classes"]
+    let below_one: Vec<(String, u64, f64)> = report["report"]["classes"]
         .as_array()
         .unwrap()
         .iter()
         .filter_map(|c| {
             let r = c["recall"].as_f64()?;
             let (name, id) = (c["name"].as_str()?.to_string(), c["id"].as_u64()?);
-            (r > 0.0 && r < 1.0).then_some((name, id, r))
+            (r < 1.0).then_some((name, id, r))
         })
-        .next()
-        .expect("a class the network gets partly right");
+        .collect();
+    let (class, id, recall) = below_one
+        .iter()
+        .find(|(_, _, r)| *r > 0.0)
+        .or(below_one.first())
+        .cloned()
+        .unwrap_or_else(|| panic!("a class present and not wholly found: {report}"));
     let calibrated = dir.join("refine_cal.safetensors");
     let calibrate = |class: &str, recall: f64, max_offset: &str, out: &std::path::Path| {
         evade()
@@ -189,7 +199,7 @@ fn train_fine_tune_eval_predict() {
             .arg("--data")
             .arg(&data)
             .arg("--weights")
-            .arg(&rgbd)
+            .arg(&shipped)
             .arg("--refiner")
             .arg(&refiner)
             .arg("--out")
@@ -197,14 +207,36 @@ fn train_fine_tune_eval_predict() {
             .output()
             .unwrap()
     };
-    let out = calibrate(&class, recall * (1.0 - 1e-9), "4", &calibrated);
-    ok(&out);
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["report"]["offset"], 0.0, "{v}");
-    let chosen = v["report"]["chosen"]["recall"].as_f64().unwrap();
-    assert!((chosen - recall).abs() < 1e-9, "{v}");
-    let loaded = evade_seg::refine::Refiner::load(&calibrated).unwrap();
-    assert_eq!(loaded.class_offsets()[id as usize], 0.0);
+    if recall > 0.0 {
+        let out = calibrate(&class, recall * (1.0 - 1e-9), "4", &calibrated);
+        ok(&out);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["report"]["offset"], 0.0, "{v}");
+        let chosen = v["report"]["chosen"]["recall"].as_f64().unwrap();
+        assert!((chosen - recall).abs() < 1e-9, "{v}");
+        let loaded = evade_seg::refine::Refiner::load(&calibrated).unwrap();
+        assert_eq!(loaded.class_offsets()[id as usize], 0.0);
+    } else {
+        // A class missed at offset 0: the smallest positive recall needs a positive offset,
+        // or is out of reach within 4 (then nothing is written).
+        let out = calibrate(&class, 1e-6, "4", &calibrated);
+        if out.status.success() {
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            let offset = v["report"]["offset"].as_f64().unwrap();
+            assert!(offset > 0.0 && offset <= 4.0, "{v}");
+            assert!(
+                v["report"]["chosen"]["recall"].as_f64().unwrap() >= 1e-6,
+                "{v}"
+            );
+            let loaded = evade_seg::refine::Refiner::load(&calibrated).unwrap();
+            assert_eq!(f64::from(loaded.class_offsets()[id as usize]), offset);
+        } else {
+            assert_eq!(out.status.code(), Some(2));
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(err.contains("no offset up to"), "{err}");
+            assert!(!calibrated.exists());
+        }
+    }
     // An unknown class, and a recall no offset (here only 0) reaches: clear errors, nothing
     // written.
     let unwritten = dir.join("unwritten.safetensors");

@@ -58,6 +58,7 @@
 pub mod conv;
 pub mod eval;
 pub mod image;
+pub mod init;
 pub mod model;
 pub mod refine;
 pub mod segmenter;

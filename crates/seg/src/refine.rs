@@ -849,8 +849,7 @@ pub fn train(
             options.epochs
         )));
     }
-    let vars = VarMap::new();
-    let vb = VarBuilder::from_varmap(&vars, DType::F32, &Device::Cpu);
+    let (vars, vb) = crate::init::SeededVars::new(options.seed ^ 0x1417_1a11).builder();
     let refiner = Refiner::build(config, network.to_string(), &vb)?;
     let mut opt = candle_nn::AdamW::new(
         vars.all_vars(),

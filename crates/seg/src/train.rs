@@ -17,7 +17,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use candle_core::{DType, Device, Tensor, Var};
-use candle_nn::{VarBuilder, VarMap};
+use candle_nn::VarMap;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -28,6 +28,7 @@ use crate::eval::Confusion;
 use crate::image::{
     read_depth, read_labelled, resize_depth_area, resize_labels_nearest, resize_rgb_area,
 };
+use crate::init::SeededVars;
 use crate::model::{DeepLabV3Plus, ModelConfig, fold_batch_norms};
 use crate::weights::{self, PROGRESS_KEY};
 
@@ -405,8 +406,8 @@ impl Trainer {
                 )));
             }
         }
-        let varmap = VarMap::new();
-        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &Device::Cpu);
+        // Initial weights from the run's seed (candle's own initialisation is unseeded).
+        let (varmap, vb) = SeededVars::new(options.seed ^ 0x1417_1a11).builder();
         let model = DeepLabV3Plus::new(config, vb)?;
         Ok(Self {
             config: config.clone(),
