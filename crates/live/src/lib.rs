@@ -31,7 +31,8 @@
 //!   may move is a camera stall: controlled stop, give up.
 //! - **Two rates.** Geometric, label-free perception ([`stages::perceive_labelled`] without
 //!   labels) runs on every frame in the frame thread. The CNN (optional) runs on its own
-//!   thread, on the newest frame whenever it is free, in a one-thread pool; its known-object
+//!   thread, on the newest frame whenever it is free, in a one-thread pool at background
+//!   priority ([`priority`]); its known-object
 //!   fits reach the world model through a channel and never hold up a decision.
 //! - **Watching** ([`watch`]): for every frame, the rest of the executing path (from the
 //!   sample nearest the arm's newest joints, through the remaining waypoints) is checked with
@@ -58,6 +59,7 @@
 pub mod contacts;
 pub mod history;
 pub mod latency;
+pub mod priority;
 pub mod rebase;
 mod run;
 pub mod scene4;

@@ -54,6 +54,9 @@ pub struct LiveConfig {
     pub cnn_before_first_plan: bool,
     /// Run the CNN (when a segmenter is given) on the newest frame whenever it is free.
     pub cnn: bool,
+    /// Run the CNN at background priority ([`crate::priority`]), so that it never holds a
+    /// core the frame thread wants; off, it competes at normal priority.
+    pub cnn_background: bool,
     /// The world model's settings.
     pub world: WorldConfig,
     /// Keep the last fused frame in the outcome (for a report picture).
@@ -75,6 +78,7 @@ impl Default for LiveConfig {
             frames_before_plan: 2,
             cnn_before_first_plan: false,
             cnn: true,
+            cnn_background: true,
             world: WorldConfig::default(),
             keep_last_frame: true,
         }
@@ -454,7 +458,9 @@ pub fn run_live(
             Some(seg) => Some(
                 std::thread::Builder::new()
                     .name("live-cnn".into())
-                    .spawn_scoped(scope, || cnn_thread(seg, &shared, inputs, clock, cnn_tx))
+                    .spawn_scoped(scope, || {
+                        cnn_thread(seg, &shared, inputs, clock, config.cnn_background, cnn_tx)
+                    })
                     .map_err(|e| LiveError::Thread(format!("CNN thread: {e}")))?,
             ),
             None => {
@@ -1060,18 +1066,25 @@ fn frame_loop(
     Ok(())
 }
 
-/// The CNN worker: the newest frame whenever free, in a one-thread pool (the frame thread
-/// keeps the other core); its known-object fits go to the frame thread's inbox.
+/// The CNN worker: the newest frame whenever free, in a one-thread pool at background
+/// priority ([`crate::priority`]: the frame thread's perception gets the cores whenever it
+/// wants them); its known-object fits go to the frame thread's inbox.
 fn cnn_thread(
     segmenter: &Segmenter,
     shared: &Shared,
     inputs: &LiveInputs,
     clock: Clock,
+    background: bool,
     out: mpsc::Sender<(Vec<Obstacle>, f64)>,
 ) {
     let pool = match rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .thread_name(|_| "live-cnn-pool".into())
+        .start_handler(move |_| {
+            if background {
+                crate::priority::background();
+            }
+        })
         .build()
     {
         Ok(p) => p,

@@ -41,6 +41,9 @@ pub struct BenchLiveArgs {
     /// Without the CNN beside the loop.
     #[arg(long)]
     no_cnn: bool,
+    /// The CNN at normal priority, competing with the frame thread (default: background).
+    #[arg(long)]
+    cnn_normal_priority: bool,
     /// Seed of the obstacle lines.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -141,6 +144,7 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
         };
         let live = evade_live::LiveConfig {
             cnn: segmenter.is_some(),
+            cnn_background: !a.cnn_normal_priority,
             keep_last_frame: false,
             ..evade_live::LiveConfig::default()
         };
@@ -168,10 +172,13 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
         camera.width,
         camera.height,
         a.rate,
-        if segmenter.is_some() {
-            "running concurrently"
-        } else {
-            "off"
+        match (&segmenter, a.cnn_normal_priority) {
+            (None, _) => "off".to_string(),
+            (Some(_), normal) => format!(
+                "running concurrently at {} priority ({} results)",
+                if normal { "normal" } else { "background" },
+                cnn_ages.len()
+            ),
         }
     );
     println!(
