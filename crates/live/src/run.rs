@@ -236,7 +236,8 @@ pub enum EventKind {
     },
     /// A trajectory was planned, validated and sent.
     Sent {
-        /// Planning time, µs.
+        /// Planning time, µs (0 for the caller's first trajectory, planned before the loop
+        /// and validated in its world).
         plan_us: f64,
         /// Joint-space path length, rad.
         path_length: f64,

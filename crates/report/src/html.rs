@@ -76,6 +76,21 @@ pub struct SceneSection {
     pub extra_figures: Vec<Figure>,
     /// Remarks shown as a list (plain text), e.g. why a replan happened.
     pub notes: Vec<String>,
+    /// What happened when, for scenes that watch while they move: first sightings, paths
+    /// sent, stops with their reason and latency, rest, replans, the ending.
+    pub timeline: Vec<TimelineEntry>,
+}
+
+/// One row of a scene's stop–replan timeline.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TimelineEntry {
+    /// Seconds since the scene's motion began.
+    pub t: f64,
+    /// What happened, in a word or two ("first seen", "path sent", "stop", "at rest",
+    /// "goal reached", "gave up").
+    pub event: String,
+    /// The particulars (plain text).
+    pub detail: String,
 }
 
 impl SceneSection {
@@ -91,6 +106,7 @@ impl SceneSection {
             timings: Vec::new(),
             extra_figures: Vec::new(),
             notes: Vec::new(),
+            timeline: Vec::new(),
         }
     }
 }
@@ -210,6 +226,8 @@ figure img{display:block;width:100%;height:auto}
 figcaption{color:#444;font-size:90%;margin-top:4px}
 .missing{color:#777;font-style:italic}
 .scroll{overflow-x:auto}
+table.timeline td:nth-child(2),table.timeline td:nth-child(3){text-align:left}
+table.timeline tr.stop td{background:#fdecea}table.timeline tr.done td{background:#eaf6ea}
 .bar{display:flex;position:relative;height:28px;max-width:900px;border:1px solid #999;background:#fff;margin:8px 0}
 .bar .target{position:absolute;top:-4px;bottom:-4px;width:0;border-left:3px solid #b00;padding:0}
 .bar div{height:100%;border-right:1px solid #fff;overflow:hidden;color:#fff;font-size:12px;line-height:28px;padding-left:4px;box-sizing:border-box;white-space:nowrap}
@@ -469,6 +487,32 @@ fn missing(out: &mut String, what: &str) {
     );
 }
 
+/// The stop–replan timeline as a table: time, event, particulars; stops stand out.
+fn write_timeline(out: &mut String, timeline: &[TimelineEntry]) {
+    if timeline.is_empty() {
+        return;
+    }
+    out.push_str(
+        "<h3>Stop–replan timeline</h3>\n<div class=\"scroll\"><table class=\"timeline\">\n\
+         <tr><th>t (s)</th><th>event</th><th>details</th></tr>\n",
+    );
+    for e in timeline {
+        let class = match e.event.as_str() {
+            "stop" | "gave up" => " class=\"stop\"",
+            "goal reached" => " class=\"done\"",
+            _ => "",
+        };
+        let _ = writeln!(
+            out,
+            "<tr{class}><td>{:.2}</td><td>{}</td><td>{}</td></tr>",
+            e.t,
+            escape_html(&e.event),
+            escape_html(&e.detail)
+        );
+    }
+    out.push_str("</table></div>\n");
+}
+
 fn write_scene(
     out: &mut String,
     index: usize,
@@ -504,6 +548,7 @@ fn write_scene(
         }
         out.push_str("</ul>\n");
     }
+    write_timeline(out, &scene.timeline);
 
     out.push_str("<div class=\"grid pics\">\n");
     let pictures = [
@@ -616,6 +661,34 @@ fn write_scene(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_timeline_is_a_table_in_order_with_stops_marked_and_text_escaped() {
+        let mut out = String::new();
+        write_timeline(&mut out, &[]);
+        assert!(out.is_empty(), "no table without events");
+        let entry = |t: f64, event: &str, detail: &str| TimelineEntry {
+            t,
+            event: event.into(),
+            detail: detail.into(),
+        };
+        write_timeline(
+            &mut out,
+            &[
+                entry(0.5, "first seen", "obstacle 3 (unknown)"),
+                entry(1.25, "stop", "frame 12: <path> blocked"),
+                entry(2.0, "goal reached", ""),
+            ],
+        );
+        assert!(out.contains("<h3>Stop–replan timeline</h3>"));
+        let first = out.find("first seen").unwrap();
+        let stop = out
+            .find("<tr class=\"stop\"><td>1.25</td><td>stop</td>")
+            .unwrap();
+        let done = out.find("<tr class=\"done\"><td>2.00</td>").unwrap();
+        assert!(first < stop && stop < done, "{out}");
+        assert!(out.contains("&lt;path&gt; blocked"), "{out}");
+    }
 
     #[test]
     fn slugs_are_file_safe() {

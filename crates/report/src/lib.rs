@@ -66,7 +66,7 @@ pub use chart::{
 pub use ghost::{GhostStyle, PoseView, compose_ghosts, ghost_poses, render_ghosted_path};
 pub use html::{
     Figure, INDEX_FILE, JointLimits, LatencyBudget, LatencyStage, ReportPage, SUMMARY_FILE,
-    SceneSection, TrajectoryData, WrittenReport, escape_html, slug, write_report,
+    SceneSection, TimelineEntry, TrajectoryData, WrittenReport, escape_html, slug, write_report,
 };
 pub use raster::{Rgb, RgbImage, write_atomic};
 pub use summary::{Report, SceneSummary};

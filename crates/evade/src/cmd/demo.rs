@@ -27,7 +27,7 @@ use evade_live::scene4::{APPEAR_FRACTION, Eyes, Look, Placement};
 use evade_planner::Goal;
 use evade_report::{
     Figure, JointLimits, LatencyBudget, LatencyStage, ReportPage, SceneSection, SceneSummary,
-    StageKind, TimingStage, TrajectoryData,
+    StageKind, TimelineEntry, TimingStage, TrajectoryData,
 };
 use evade_seg::Segmenter;
 use evade_ur::execute::{Endpoints, ExecuteOptions, ExecutionReport, Method, RobotLink};
@@ -624,6 +624,7 @@ fn run_scene(
         ),
     ];
     section.notes = notes;
+    section.timeline = exec.timeline;
     eprintln!(
         "{name}: {} known + {} unknown obstacles, plan {:.0} µs, collisions {collisions}, {}",
         section.summary.obstacles_known,
@@ -726,6 +727,7 @@ impl Executed {
                 error: None,
                 script_contacts_moving: 0,
                 safe_stop: false,
+                timeline: Vec::new(),
             },
             Err(e) => Executed {
                 report: None,
@@ -734,6 +736,7 @@ impl Executed {
                 error: Some(format!("{e:#}")),
                 script_contacts_moving: 0,
                 safe_stop: false,
+                timeline: Vec::new(),
             },
         }
     }
@@ -748,6 +751,8 @@ struct Executed {
     script_contacts_moving: u64,
     /// The live loop ended in a give-up rule with the arm stopped.
     safe_stop: bool,
+    /// The live loop's stop–replan timeline (scene 5).
+    timeline: Vec<TimelineEntry>,
 }
 
 /// Which kind of scene.
@@ -870,41 +875,61 @@ fn live_execute(
     )?;
     drop(source);
     let counts = contacts.finish();
+    let mut timeline = Vec::new();
     for e in &outcome.events {
-        let line = match &e.kind {
-            evade_live::EventKind::FirstSeen { id, label, center } => format!(
-                "{:.2} s: obstacle {id} ({label}) first seen at [{:.2}, {:.2}, {:.2}]",
-                e.t, center[0], center[1], center[2]
+        let (event, detail) = match &e.kind {
+            evade_live::EventKind::FirstSeen { id, label, center } => (
+                "first seen",
+                format!(
+                    "obstacle {id} ({label}) at [{:.2}, {:.2}, {:.2}] m",
+                    center[0], center[1], center[2]
+                ),
             ),
             evade_live::EventKind::Sent {
                 plan_us,
                 path_length,
                 duration,
                 waypoints,
-            } => format!(
-                "{:.2} s: path sent ({} waypoints, {path_length:.2} rad, {duration:.2} s; planned in {plan_us:.0} µs)",
-                e.t,
-                waypoints.len()
+            } => (
+                if timeline.iter().any(|t: &TimelineEntry| t.event == "stop") {
+                    "replanned path sent"
+                } else {
+                    "path sent"
+                },
+                format!(
+                    "{} waypoints, {path_length:.2} rad, {duration:.2} s; {}",
+                    waypoints.len(),
+                    if *plan_us > 0.0 {
+                        format!("planned in {:.1} ms", plan_us * 1e-3)
+                    } else {
+                        "planned before the loop, validated in its world".to_string()
+                    }
+                ),
             ),
             evade_live::EventKind::Stop {
                 frame,
                 latency,
                 reason,
-            } => format!(
-                "{:.2} s: stop (frame {frame}, {:.1} ms after its capture): {reason}",
-                e.t,
-                latency * 1e3
+            } => (
+                "stop",
+                format!(
+                    "frame {frame}, stop command {:.1} ms after its capture: {reason}",
+                    latency * 1e3
+                ),
             ),
-            evade_live::EventKind::AtRest { q } => format!(
-                "{:.2} s: at rest at {:?}",
-                e.t,
-                q.map(|v| (v * 1000.0).round() / 1000.0)
+            evade_live::EventKind::AtRest { q } => (
+                "at rest",
+                format!("q = {:?} rad", q.map(|v| (v * 1000.0).round() / 1000.0)),
             ),
             evade_live::EventKind::PlanFailed { .. } => continue,
-            evade_live::EventKind::GoalReached => format!("{:.2} s: goal reached", e.t),
-            evade_live::EventKind::GaveUp { message } => format!("{:.2} s: {message}", e.t),
+            evade_live::EventKind::GoalReached => ("goal reached", String::new()),
+            evade_live::EventKind::GaveUp { message } => ("gave up", message.clone()),
         };
-        notes.push(format!("timeline: {line}"));
+        timeline.push(TimelineEntry {
+            t: e.t,
+            event: event.to_string(),
+            detail,
+        });
     }
     let failed_plans = outcome
         .events
@@ -942,6 +967,7 @@ fn live_execute(
     };
     executed.script_contacts_moving = counts.moving;
     executed.safe_stop = matches!(outcome.ending, evade_live::Ending::GaveUp(_));
+    executed.timeline = timeline;
     Ok(executed)
 }
 
