@@ -12,10 +12,44 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use evade_camera::sim_source::ScriptedObject;
-use evade_geometry::{CollisionWorld, Scene};
+use evade_geometry::{CollisionWorld, RobotBody, Scene};
 use evade_kinematics::Joints;
+use glam::DVec3;
 
 use crate::{Clock, LiveError};
+
+/// An upright cylinder sliding on a straight horizontal line (a person's forearm crossing
+/// the cell, as the moving-obstacle tests, `evade bench live` and demo scene 5 script it).
+#[derive(Clone, Copy, Debug)]
+pub struct Crossing {
+    /// Where the cylinder's axis starts (its centre height is the cylinder's own).
+    pub from: DVec3,
+    /// Unit horizontal direction.
+    pub dir: DVec3,
+    /// Distance travelled, m.
+    pub length: f64,
+    /// Cylinder radius, m.
+    pub radius: f64,
+    /// Cylinder height, m (centred on `from.z`).
+    pub height: f64,
+}
+
+impl Crossing {
+    /// Whether the cylinder, anywhere along the line, stays more than `spare` from every
+    /// collision sphere of the arm at each of `configs` — base and shoulder included: a line
+    /// through the robot's pedestal is not a thing a person's arm can do.
+    pub fn misses(&self, body: &RobotBody, configs: &[Joints], spare: f64) -> bool {
+        let top = self.from.z + 0.5 * self.height;
+        configs.iter().all(|q| {
+            body.spheres_at(q).iter().all(|s| {
+                let along = (s.center - self.from).dot(self.dir).clamp(0.0, self.length);
+                let closest = self.from + self.dir * along;
+                let horizontal = (s.center - closest).truncate().length();
+                horizontal >= self.radius + s.radius + spare || s.center.z - s.radius >= top + spare
+            })
+        })
+    }
+}
 
 /// What reads the arm's joints and joint speeds.
 pub type ArmReader = Box<dyn FnMut() -> Option<(Joints, Joints)> + Send>;

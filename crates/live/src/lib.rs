@@ -41,7 +41,9 @@
 //!   padding. A conflict sends `stopj(a)` at once from the frame thread.
 //! - **Reacting**: the executor sees its motion end, waits for the arm to come to rest,
 //!   replans from there against the newest world model (with the same margin), validates and
-//!   resumes.
+//!   resumes. When remembered unknown space that the arm itself hides from the camera keeps
+//!   the goal out of reach, it first moves the arm to where the camera can see that space
+//!   ([`uncover`]).
 //!
 //! What it is NOT: a planner, a perception pipeline or a robot driver — it wires those
 //! ([`stages`] holds the per-pass stages shared with the one-shot commands). It is not a
@@ -64,6 +66,7 @@ pub mod rebase;
 mod run;
 pub mod scene4;
 pub mod stages;
+pub mod uncover;
 pub mod watch;
 
 pub use latency::{FrameTiming, LatencySummary};

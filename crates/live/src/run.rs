@@ -57,6 +57,9 @@ pub struct LiveConfig {
     /// Run the CNN at background priority ([`crate::priority`]), so that it never holds a
     /// core the frame thread wants; off, it competes at normal priority.
     pub cnn_background: bool,
+    /// When remembered unknown space the arm hides from the camera blocks the way, move the
+    /// arm to where the camera sees it, then replan ([`crate::uncover`]).
+    pub look_around: bool,
     /// The world model's settings.
     pub world: WorldConfig,
     /// Keep the last fused frame in the outcome (for a report picture).
@@ -79,6 +82,7 @@ impl Default for LiveConfig {
             cnn_before_first_plan: false,
             cnn: true,
             cnn_background: true,
+            look_around: true,
             world: WorldConfig::default(),
             keep_last_frame: true,
         }
@@ -265,6 +269,16 @@ pub enum EventKind {
         /// Where.
         q: Joints,
     },
+    /// Remembered unknown space the arm hides from the camera blocks the way: the arm moves
+    /// to a viewpoint from which the camera sees it ([`crate::uncover`]), then replans.
+    Look {
+        /// Remembered cells hidden behind the arm.
+        hidden: usize,
+        /// How many of them the camera sees from the viewpoint.
+        revealed: usize,
+        /// The viewpoint.
+        q: Joints,
+    },
     /// The goal was reached.
     GoalReached,
     /// The loop gave up.
@@ -333,6 +347,8 @@ struct Snapshot {
     at: Joints,
     /// The frame's age when it was fused, s.
     age: f64,
+    /// The camera's position, base frame.
+    camera: glam::DVec3,
 }
 
 /// The motion being executed, as the watcher checks it.
@@ -542,6 +558,10 @@ struct PlanWorld<'a> {
 struct Worlds {
     clear: CollisionWorld,
     tight: CollisionWorld,
+    /// The snapshot's obstacles and the camera's position (base frame), for
+    /// [`crate::uncover`].
+    tracked: Vec<TrackedObstacle>,
+    camera: glam::DVec3,
 }
 
 impl PlanWorld<'_> {
@@ -571,6 +591,8 @@ impl PlanWorld<'_> {
                 ..self.margin
             })?,
             tight: build(&self.margin)?,
+            tracked: Vec::new(),
+            camera: glam::DVec3::ZERO,
         })
     }
 }
@@ -588,10 +610,18 @@ fn wait_snapshot(
         if let Some(s) = guard.as_ref()
             && s.version > after
         {
-            let (version, tracked, at, age) = (s.version, s.tracked.clone(), s.at, s.age);
+            let (version, tracked, at, age, camera) =
+                (s.version, s.tracked.clone(), s.at, s.age, s.camera);
             drop(guard);
             return match plan.world(&tracked, &at, age) {
-                Ok(w) => Some((version, Arc::new(w))),
+                Ok(w) => Some((
+                    version,
+                    Arc::new(Worlds {
+                        tracked,
+                        camera,
+                        ..w
+                    }),
+                )),
                 Err(e) => {
                     tracing::error!("the planning world: {e}");
                     None
@@ -676,6 +706,10 @@ fn executor(
     let mut stops = 0usize;
     let mut stopped_at: Option<f64> = None;
     let mut attempt: u64 = 0;
+    // A viewpoint being gone to (moving to see remembered space the arm hides), and how many
+    // were tried since the last plan to the goal.
+    let mut detour: Option<Joints> = None;
+    let mut looks = 0usize;
     loop {
         if let Some(why) = shared.fatal() {
             return Ok(Executed {
@@ -696,7 +730,8 @@ fn executor(
             seed: inputs.motion.seed.wrapping_add(attempt),
             ..inputs.motion.clone()
         };
-        let given = if attempt == 0 {
+        let target = detour.map_or_else(|| goal.clone(), Goal::Joints);
+        let given = if attempt == 0 && detour.is_none() {
             inputs.first.as_ref().and_then(|(t, w)| {
                 let v = stages::validate(t.clone(), inputs.arm, &world.clear)
                     .or_else(|_| stages::validate(t.clone(), inputs.arm, &world.tight))
@@ -716,7 +751,7 @@ fn executor(
                         "the arm's own configuration is within an obstacle's margin".into(),
                     ));
                 }
-                stages::plan_motion(w, inputs.arm, &q, &goal, &motion).and_then(|p| {
+                stages::plan_motion(w, inputs.arm, &q, &target, &motion).and_then(|p| {
                     let v = stages::validate(p.trajectory.clone(), inputs.arm, w)?;
                     Ok((p.trajectory, p.plan.path.waypoints, p.plan.stats.plan_us, v))
                 })
@@ -725,6 +760,12 @@ fn executor(
         };
         let (trajectory, waypoints, plan_us, validated) = match planned {
             Ok(p) => p,
+            Err(e) if detour.is_some() => {
+                // No way to the viewpoint: plan to the goal again.
+                tracing::info!("no path to the viewpoint: {e}");
+                detour = None;
+                continue;
+            }
             Err(e) => {
                 failed_in_a_row += 1;
                 let since = stopped_at.map_or(0.0, |t| clock.now() - t);
@@ -745,6 +786,23 @@ fn executor(
                         reports,
                     });
                 }
+                if config.look_around
+                    && failed_in_a_row >= 2
+                    && looks < MAX_LOOKS
+                    && let Some(v) = look_from(&world, inputs, &q, motion.seed)
+                {
+                    looks += 1;
+                    shared.event(
+                        clock.now(),
+                        EventKind::Look {
+                            hidden: v.hidden,
+                            revealed: v.revealed,
+                            q: v.q,
+                        },
+                    );
+                    detour = Some(v.q);
+                    continue;
+                }
                 match wait_snapshot(shared, version, Duration::from_secs(2), &plan_world) {
                     Some((v, w)) => {
                         version = v;
@@ -755,8 +813,11 @@ fn executor(
                 continue;
             }
         };
-        failed_in_a_row = 0;
-        goal = Goal::Joints(validated.goal());
+        if detour.is_none() {
+            failed_in_a_row = 0;
+            looks = 0;
+            goal = Goal::Joints(validated.goal());
+        }
         *lock(&shared.active) = Some(Active {
             rest: RestOfPath::new(&trajectory, &waypoints),
             stopped: false,
@@ -775,7 +836,22 @@ fn executor(
         let result = link.execute(&validated, inputs.method, inputs.execute);
         *lock(&shared.active) = None;
         let ours = shared.stop_sent.swap(false, Ordering::AcqRel);
+        let looking = detour.take().is_some();
         match result {
+            Ok(report) if looking => {
+                // At the viewpoint: plan again on frames taken from here (a new rest, so
+                // the replan time restarts).
+                reports.push(report);
+                stopped_at = Some(clock.now());
+                for _ in 0..2 {
+                    if let Some((v, w)) =
+                        wait_snapshot(shared, version, Duration::from_secs(2), &plan_world)
+                    {
+                        version = v;
+                        world = w;
+                    }
+                }
+            }
             Ok(report) => {
                 reports.push(report);
                 shared.event(clock.now(), EventKind::GoalReached);
@@ -831,6 +907,44 @@ fn executor(
             }
         }
     }
+}
+
+/// Viewpoints tried in a row without a plan to the goal.
+const MAX_LOOKS: usize = 3;
+
+/// A viewpoint from which the camera sees the remembered space the arm at `q` hides, if
+/// there is such space and such a viewpoint ([`crate::uncover`]).
+fn look_from(
+    world: &Worlds,
+    inputs: &LiveInputs,
+    q: &Joints,
+    seed: u64,
+) -> Option<crate::uncover::Viewpoint> {
+    let search = crate::uncover::ViewSearch {
+        seed,
+        ..crate::uncover::ViewSearch::default()
+    };
+    let spheres = inputs.body.spheres_at(q);
+    let hidden =
+        crate::uncover::hidden_cells(&world.tracked, &spheres, world.camera, search.ray_margin);
+    if hidden.is_empty() {
+        return None;
+    }
+    let found = crate::uncover::viewpoint(
+        inputs.body,
+        &inputs.arm.model,
+        &world.tight,
+        q,
+        &hidden,
+        world.camera,
+        &search,
+    );
+    tracing::info!(
+        hidden = hidden.len(),
+        revealed = found.as_ref().map_or(0, |v| v.revealed),
+        "remembered space behind the arm blocks the way"
+    );
+    found
 }
 
 /// Waits until every joint is slower than the rest speed on three samples in a row.
@@ -1036,6 +1150,7 @@ fn frame_loop(
                 tracked: update.obstacles.clone(),
                 at: joints,
                 age: t_fused - tf.stamp,
+                camera: tf.frame.camera.base_from_depth().translation,
             });
         }
         shared.snapshot_cv.notify_all();

@@ -134,19 +134,14 @@ fn a_moving_forearm_never_touches_the_moving_arm() {
                 color: Some([70, 110, 200]),
             };
             // Misses the arm at start and goal (5 cm to spare along the whole line).
-            let mut clear = true;
-            for q in [start, goal] {
-                for s in body.spheres_at(&q) {
-                    let rel = s.center - from;
-                    let along = rel.dot(dir).clamp(0.0, 1.6);
-                    let closest = from + dir * along;
-                    let horizontal = (s.center - closest).truncate().length();
-                    let top = table_top + height;
-                    if horizontal < radius + s.radius + 0.05 && s.center.z - s.radius < top + 0.05 {
-                        clear = false;
-                    }
-                }
-            }
+            let crossing = evade_live::contacts::Crossing {
+                from,
+                dir,
+                length: 1.6,
+                radius,
+                height,
+            };
+            let clear = crossing.misses(&body, &[start, goal], 0.05);
             if clear {
                 let appear_s = rng.random_range(0.3..1.5);
                 break (object, dir * speed, appear_s, appear_s + 1.6 / speed);

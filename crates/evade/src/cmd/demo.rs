@@ -921,6 +921,18 @@ fn live_execute(
                 "at rest",
                 format!("q = {:?} rad", q.map(|v| (v * 1000.0).round() / 1000.0)),
             ),
+            evade_live::EventKind::Look {
+                hidden,
+                revealed,
+                q,
+            } => (
+                "moving to see",
+                format!(
+                    "{hidden} remembered cells hidden behind the arm block the way; \
+                     {revealed} visible from q = {:?} rad",
+                    q.map(|v| (v * 1000.0).round() / 1000.0)
+                ),
+            ),
             evade_live::EventKind::PlanFailed { .. } => continue,
             evade_live::EventKind::GoalReached => ("goal reached", String::new()),
             evade_live::EventKind::GaveUp { message } => ("gave up", message.clone()),

@@ -1,9 +1,9 @@
 //! `evade bench live`: the live loop's latency, frame by frame, on a scripted scene.
 //!
 //! Episodes of the moving-obstacle scene (validation 1 and a forearm-sized cylinder crossing
-//! the cell on a seeded line, as `evade demo` scene 5 and the loop's tests) run against the
-//! simulated controller until at least `--frames` frames have gone through the loop; the
-//! simulated camera renders at the arm's actual joints at `--rate` Hz (its render thread
+//! the cell on a seeded line that misses the arm at its start and goal, as the loop's tests
+//! draw them) run against the simulated controller until at least `--frames` frames have gone
+//! through the loop; the simulated camera renders at the arm's actual joints at `--rate` Hz (its render thread
 //! shares the cores with the loop, as a camera driver would). Printed: p50 / p99 of every
 //! stage, of frame → decision and of frame → stop command, with the CNN running beside the
 //! loop unless `--no-cnn`.
@@ -41,6 +41,9 @@ pub struct BenchLiveArgs {
     /// Without the CNN beside the loop.
     #[arg(long)]
     no_cnn: bool,
+    /// Do not move the arm to look at remembered space it hides (see `evade_live::uncover`).
+    #[arg(long)]
+    no_look: bool,
     /// The CNN at normal priority, competing with the frame thread (default: background).
     #[arg(long)]
     cnn_normal_priority: bool,
@@ -72,16 +75,29 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
     while timings.len() < a.frames {
         let mut rng = rand::rngs::StdRng::seed_from_u64(a.seed.wrapping_add(episodes));
         episodes += 1;
-        let dir = {
+        // A line through the arm's working area that misses the arm at its start and goal
+        // (pedestal included) with 5 cm to spare, as the moving-obstacle test draws them.
+        let start = cell.start.ok_or_else(|| anyhow!("no start"))?;
+        let (dir, through, speed) = loop {
             let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
-            DVec3::new(angle.cos(), angle.sin(), 0.0)
+            let dir = DVec3::new(angle.cos(), angle.sin(), 0.0);
+            let through = DVec3::new(
+                rng.random_range(-0.3..0.3),
+                rng.random_range(0.1..0.4),
+                0.14,
+            );
+            let speed = rng.random_range(0.25..1.0);
+            let crossing = evade_live::contacts::Crossing {
+                from: through - dir * 0.8,
+                dir,
+                length: 1.6,
+                radius: 0.045,
+                height: 0.30,
+            };
+            if crossing.misses(&body, &[start, goal], 0.05) {
+                break (dir, through, speed);
+            }
         };
-        let through = DVec3::new(
-            rng.random_range(-0.3..0.3),
-            rng.random_range(0.1..0.4),
-            0.14,
-        );
-        let speed = rng.random_range(0.25..1.0);
         let script = vec![ScriptedObject {
             object: Object {
                 name: "forearm".into(),
@@ -145,6 +161,7 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
         let live = evade_live::LiveConfig {
             cnn: segmenter.is_some(),
             cnn_background: !a.cnn_normal_priority,
+            look_around: !a.no_look,
             keep_last_frame: false,
             ..evade_live::LiveConfig::default()
         };
@@ -155,8 +172,13 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
             evade_live::Ending::GoalReached => reached += 1,
             _ => safe += 1,
         }
+        let looks = outcome
+            .events
+            .iter()
+            .filter(|e| matches!(e.kind, evade_live::EventKind::Look { .. }))
+            .count();
         eprintln!(
-            "episode {episodes}: forearm at {speed:.2} m/s, {:?}, {} frames, {} stops",
+            "episode {episodes}: forearm at {speed:.2} m/s, {:?}, {} frames, {} stops, {looks} moves to look",
             outcome.ending,
             outcome.timings.len(),
             outcome.stops
