@@ -62,7 +62,10 @@ mod write;
 
 use std::path::PathBuf;
 
-pub use read::{Bag, BagFrame, BagInfo, BagOptions, BagSource, Playback, TopicInfo, bag_info};
+pub use read::{
+    Bag, BagFrame, BagInfo, BagOptions, BagSource, JsonMessage, Playback, TopicInfo, bag_info,
+    json_messages,
+};
 pub use write::{
     BagRecorder, BagWriter, CameraTf, ChunkCompression, EvadeEncoding, RecorderOptions, RunEvent,
     RunEventKind,

@@ -854,6 +854,61 @@ pub struct BagInfo {
     pub topics: Vec<TopicInfo>,
 }
 
+/// One message of a JSON topic (evade's own topics, [`crate::schema`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JsonMessage {
+    /// Log time, seconds (Unix time in a recorded run).
+    pub stamp: f64,
+    /// The message.
+    pub value: serde_json::Value,
+}
+
+/// Every message of `topic`, in file order, as JSON: MCAP `json` messages, or the JSON text
+/// of `std_msgs/msg/String` messages (how [`crate::EvadeEncoding`] writes evade's topics).
+/// A topic the bag does not have gives no messages; a message that is neither is an error
+/// naming the topic and its index.
+pub fn json_messages(path: &Path, topic: &str) -> Result<Vec<JsonMessage>, BagError> {
+    let mut out = Vec::new();
+    let mut index = 0u64;
+    for msg in open_reader(path)? {
+        let msg = msg.map_err(|e| mcap_error(path, e))?;
+        if msg.channel.topic != topic {
+            continue;
+        }
+        let bad = |message: String| BagError::Message {
+            path: path.to_path_buf(),
+            topic: topic.to_string(),
+            index,
+            message,
+        };
+        let text = match msg.channel.message_encoding.as_str() {
+            "json" => std::str::from_utf8(&msg.data)
+                .map_err(|e| bad(format!("not UTF-8: {e}")))?
+                .to_string(),
+            "cdr" => {
+                let type_name = msg.channel.schema.as_ref().map(|s| s.name.as_str());
+                if type_name != Some(crate::msgs::STRING_TYPE) {
+                    return Err(bad(format!(
+                        "type {} is not {} (JSON text)",
+                        type_name.unwrap_or("(none)"),
+                        crate::msgs::STRING_TYPE
+                    )));
+                }
+                crate::msgs::decode_string(&msg.data).map_err(|e| bad(e.to_string()))?
+            }
+            other => return Err(bad(format!("message encoding `{other}` is not json or cdr"))),
+        };
+        let value = serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
+        out.push(JsonMessage {
+            stamp: msg.log_time as f64 * 1e-9,
+            value,
+        });
+        index += 1;
+    }
+    Ok(out)
+}
+
+
 /// Lists the topics of a bag with their types, counts and rates (one streaming pass over the
 /// messages' log times).
 pub fn bag_info(path: &Path) -> Result<BagInfo, BagError> {

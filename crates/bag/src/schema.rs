@@ -6,12 +6,12 @@
 //!
 //! | topic | schema name | message |
 //! | --- | --- | --- |
-//! | `/evade/obstacles` | `evade/Obstacles` | evade-vision's `obstacles.json` object: `{"obstacles": [...]}` in the robot base frame |
-//! | `/evade/trajectory` | `evade/Trajectory` | evade-planner's `Trajectory`: `{"t": [s], "q": [[rad; 6]], "qd": [[rad/s; 6]]}`, `t` from the start of the motion |
-//! | `/evade/events` | `evade/RunEvent` | [`RunEvent`](crate::RunEvent): `{"kind": "stop"\|"replan"\|"resume"\|"goal_reached"\|"failed", "reason": "…", "joints": [rad; 6]?}` |
+//! | `/evade/obstacles` | `evade/Obstacles` | evade-vision's `obstacles.json` object: `{"obstacles": [...]}` in the robot base frame; a recorded live run adds `frame` (the frame's index), `decision` (`idle`: no motion, `clear`: the rest of the path certified free, `stop`: a stop was sent) and, per obstacle, `track_id` and `speed` (m/s) of the world model |
+//! | `/evade/trajectory` | `evade/Trajectory` | evade-planner's `Trajectory`: `{"t": [s], "q": [[rad; 6]], "qd": [[rad/s; 6]]}`, `t` from the start of the motion; a recorded live run adds `waypoints` (the path's, rad) |
+//! | `/evade/events` | `evade/RunEvent` | [`RunEvent`](crate::RunEvent): `{"kind": "first_seen"\|"plan"\|"plan_failed"\|"stop"\|"at_rest"\|"replan"\|"goal_reached"\|"gave_up"\|"failed", "reason": "…", "joints": [rad; 6]?, "frame": index?}` |
 //!
 //! Each message is logged at the time it refers to (the frame's stamp for obstacles, the time
-//! the plan was made for trajectories, the time of the event).
+//! the plan was sent for trajectories, the time of the event).
 
 /// Topic of the obstacles.
 pub const OBSTACLES_TOPIC: &str = "/evade/obstacles";
@@ -34,6 +34,8 @@ pub const OBSTACLES: &str = r#"{
   "type": "object",
   "required": ["obstacles"],
   "properties": {
+    "frame": {"type": "integer", "minimum": 0, "description": "index of the frame (a recorded live run)"},
+    "decision": {"type": "string", "enum": ["idle", "clear", "stop"], "description": "the watcher's decision on this frame (a recorded live run)"},
     "obstacles": {
       "type": "array",
       "items": {
@@ -50,7 +52,9 @@ pub const OBSTACLES: &str = r#"{
           "voxel_size": {"type": "number"},
           "centers": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
           "points": {"type": "integer", "minimum": 0},
-          "confidence": {"type": "number", "minimum": 0, "maximum": 1}
+          "confidence": {"type": "number", "minimum": 0, "maximum": 1},
+          "track_id": {"type": "integer", "minimum": 0, "description": "world-model track id"},
+          "speed": {"type": "number", "minimum": 0, "description": "tracked speed of the centre, m/s"}
         }
       }
     }
@@ -67,7 +71,8 @@ pub const TRAJECTORY: &str = r#"{
   "properties": {
     "t": {"type": "array", "items": {"type": "number"}},
     "q": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6}},
-    "qd": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6}}
+    "qd": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6}},
+    "waypoints": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6}}
   }
 }"#;
 
@@ -75,13 +80,14 @@ pub const TRAJECTORY: &str = r#"{
 pub const EVENT: &str = r#"{
   "$schema": "https://json-schema.org/draft/2020-12/schema",
   "title": "evade/RunEvent",
-  "description": "Something the live loop decided: a stop, a replan, a resume, the goal reached, a failure",
+  "description": "Something the live loop saw or decided: a first sighting, a plan, a stop, rest, a replan, the goal reached, a give-up, a failure",
   "type": "object",
   "required": ["kind", "reason"],
   "properties": {
-    "kind": {"type": "string", "enum": ["stop", "replan", "resume", "goal_reached", "failed"]},
+    "kind": {"type": "string", "enum": ["first_seen", "plan", "plan_failed", "stop", "at_rest", "replan", "goal_reached", "gave_up", "failed"]},
     "reason": {"type": "string"},
-    "joints": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6}
+    "joints": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6},
+    "frame": {"type": "integer", "minimum": 0, "description": "index of the frame that decided it"}
   }
 }"#;
 
@@ -93,5 +99,35 @@ mod tests {
             let v: serde_json::Value = serde_json::from_str(s).unwrap();
             assert_eq!(v["type"], "object");
         }
+    }
+
+    /// Every kind of event serialises to a name the schema lists, and the schema lists no
+    /// other.
+    #[test]
+    fn the_event_schema_lists_every_kind() {
+        use crate::RunEventKind::*;
+        let kinds = [
+            FirstSeen,
+            Plan,
+            PlanFailed,
+            Stop,
+            AtRest,
+            Replan,
+            GoalReached,
+            GaveUp,
+            Failed,
+        ];
+        let v: serde_json::Value = serde_json::from_str(super::EVENT).unwrap();
+        let listed: Vec<&str> = v["properties"]["kind"]["enum"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|k| k.as_str().unwrap())
+            .collect();
+        let names: Vec<String> = kinds
+            .iter()
+            .map(|k| serde_json::to_value(k).unwrap().as_str().unwrap().to_string())
+            .collect();
+        assert_eq!(listed, names);
     }
 }

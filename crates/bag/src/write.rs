@@ -280,23 +280,32 @@ impl Default for RecorderOptions {
     }
 }
 
-/// Kinds of [`RunEvent`].
+/// Kinds of [`RunEvent`] (what the live loop decided or saw, in `snake_case` on the wire).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RunEventKind {
+    /// An obstacle was seen for the first time (logged at its frame's stamp).
+    FirstSeen,
+    /// The first path was planned, validated and sent.
+    Plan,
+    /// A plan attempt found no path (the arm waits).
+    PlanFailed,
     /// The arm was stopped (obstacle on the path, stale frames, a robot fault…).
     Stop,
-    /// A new path was planned around what the camera sees.
+    /// The arm came to rest after a stop.
+    AtRest,
+    /// A new path was planned around what the camera sees, validated and sent: the motion
+    /// resumes.
     Replan,
-    /// Motion resumed after a stop.
-    Resume,
     /// The goal was reached.
     GoalReached,
+    /// A give-up rule ended the run with the arm stopped.
+    GaveUp,
     /// The run ended with an error.
     Failed,
 }
 
-/// One of evade's events during a run (`/evade/events`, JSON).
+/// One of evade's events during a run (`/evade/events`, see [`schema::EVENT`]).
 #[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct RunEvent {
     /// What happened.
@@ -306,6 +315,9 @@ pub struct RunEvent {
     /// The arm's joints when it happened, radians, if known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub joints: Option<Joints>,
+    /// The index of the frame that decided it (a stop, a first sighting), if one did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frame: Option<u64>,
 }
 
 /// Records a run: every frame (colour, depth, camera info, the camera pose on tf), the joint

@@ -83,6 +83,7 @@ fn recorder_output_reads_back_frame_for_frame() {
                 kind: RunEventKind::Stop,
                 reason: "obstacle on the path".into(),
                 joints: Some(q_at(2.0)),
+                frame: None,
             },
         )
         .unwrap();

@@ -138,6 +138,7 @@ fn rosbags_reads_every_message_of_a_recorded_bag() {
             kind: RunEventKind::Replan,
             reason: "new obstacle".into(),
             joints: Some(q),
+            frame: None,
         },
     )
     .unwrap();

@@ -106,6 +106,16 @@ impl JointHistory {
         Some(std::array::from_fn(|j| a.q[j] + f * (b.q[j] - a.q[j])))
     }
 
+    /// The samples kept with `after < stamp < before`, oldest first (what a recorder writes
+    /// between two frames).
+    pub fn between(&self, after: f64, before: f64) -> Vec<JointSample> {
+        let inner = self.lock();
+        let s = &inner.samples;
+        let from = s.partition_point(|x| x.stamp <= after);
+        let to = s.partition_point(|x| x.stamp < before);
+        s.range(from..to.max(from)).copied().collect()
+    }
+
     /// The controller's last safety mode.
     pub fn safety(&self) -> Option<SafetyMode> {
         self.lock().safety
@@ -257,5 +267,19 @@ mod tests {
         assert_eq!(h.at(1.2, 0.01), None);
         h.push(sample(3.0, 2.0));
         assert_eq!(h.at(1.05, 0.01), None, "older than keep_s is forgotten");
+    }
+
+    #[test]
+    fn between_is_open_on_both_ends() {
+        let h = JointHistory::new(10.0);
+        for k in 0..5 {
+            h.push(sample(f64::from(k), f64::from(k)));
+        }
+        let stamps = |v: Vec<JointSample>| v.iter().map(|s| s.stamp).collect::<Vec<_>>();
+        assert_eq!(stamps(h.between(1.0, 3.0)), vec![2.0]);
+        assert_eq!(stamps(h.between(0.5, 3.5)), vec![1.0, 2.0, 3.0]);
+        assert_eq!(stamps(h.between(f64::NEG_INFINITY, 1.0)), vec![0.0]);
+        assert_eq!(stamps(h.between(3.0, f64::INFINITY)), vec![4.0]);
+        assert!(h.between(3.0, 1.0).is_empty());
     }
 }

@@ -59,6 +59,7 @@ pub mod contacts;
 pub mod history;
 pub mod latency;
 pub mod rebase;
+pub mod record;
 mod run;
 pub mod scene4;
 pub mod stages;
@@ -68,6 +69,7 @@ pub use latency::{FrameTiming, LatencySummary};
 pub use rebase::{OnLoopClock, Rebase};
 pub use run::{
     Ending, Event, EventKind, FrameCounters, GiveUp, LiveConfig, LiveInputs, LiveOutcome, run_live,
+    run_live_observed,
 };
 
 use std::time::Instant;
@@ -99,6 +101,9 @@ pub enum LiveError {
     /// A thread of the loop could not be started or died.
     #[error("loop thread: {0}")]
     Thread(String),
+    /// The run's recording could not be started or completed (names the file).
+    #[error("recording: {0}")]
+    Record(String),
 }
 
 /// The loop's clock: seconds since an origin, monotonic. Sources that stamp on it (the

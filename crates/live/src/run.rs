@@ -19,6 +19,7 @@ use serde::Serialize;
 
 use crate::history::{JointHistory, RtdeWatch};
 use crate::latency::{Decision, FrameTiming};
+use crate::record::{Observation, Observer};
 use crate::stages::{self, MotionConfig};
 use crate::watch::{Margin, RestOfPath, check_world, first_conflict};
 use crate::{Clock, LiveError};
@@ -352,6 +353,8 @@ struct Shared {
     /// The newest frame for the CNN worker: (frame, joints, stamp).
     cnn_slot: Mutex<Option<(Frame, Joints, f64)>>,
     cnn_cv: Condvar,
+    /// The recorder's end, if the run is recorded.
+    observer: Option<Observer>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -361,7 +364,16 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 impl Shared {
     fn event(&self, t: f64, kind: EventKind) {
         tracing::info!(t, ?kind, "live");
-        lock(&self.events).push(Event { t, kind });
+        let event = Event { t, kind };
+        self.observe(|| Observation::Event(event.clone()));
+        lock(&self.events).push(event);
+    }
+
+    /// Hands the observer what `what` builds (built only when there is one).
+    fn observe(&self, what: impl FnOnce() -> Observation) {
+        if let Some(o) = &self.observer {
+            o.send(what());
+        }
     }
 
     fn give_up(&self, why: GiveUp) {
@@ -397,6 +409,20 @@ pub fn run_live(
     inputs: &LiveInputs,
     config: &LiveConfig,
 ) -> Result<LiveOutcome, LiveError> {
+    run_live_observed(link, source, goal, inputs, config, None)
+}
+
+/// [`run_live`], handing `observer` every frame used (with its joints and the RTDE samples
+/// since the frame before), the world model and decision after each, every trajectory sent,
+/// every event and the ending (see [`crate::record`]; the observer never holds up the loop).
+pub fn run_live_observed(
+    link: &mut RobotLink,
+    source: &mut dyn FrameSource,
+    goal: &Goal,
+    inputs: &LiveInputs,
+    config: &LiveConfig,
+    observer: Option<&Observer>,
+) -> Result<LiveOutcome, LiveError> {
     config.validate()?;
     inputs.motion.validate()?;
     let clock = inputs.clock;
@@ -427,6 +453,7 @@ pub fn run_live(
         last_frame: Mutex::new(None),
         cnn_slot: Mutex::new(None),
         cnn_cv: Condvar::new(),
+        observer: observer.cloned(),
     };
     let segmenter = inputs.segmenter.filter(|_| config.cnn);
     let (cnn_tx, cnn_rx) = mpsc::channel::<(Vec<Obstacle>, f64)>();
@@ -489,6 +516,13 @@ pub fn run_live(
             },
         );
     }
+    // The joint states after the last frame, and the ending.
+    let last_frame_stamp = lock(&shared.timings).last().map_or(f64::NEG_INFINITY, |t| t.stamp);
+    shared.observe(|| Observation::Joints(history.between(last_frame_stamp, f64::INFINITY)));
+    shared.observe(|| Observation::Ended {
+        t: clock.now(),
+        ending: ending.clone(),
+    });
     let obstacles = lock(&shared.snapshot)
         .as_ref()
         .map(|s| s.tracked.iter().map(|t| t.obstacle.clone()).collect())
@@ -755,6 +789,11 @@ fn executor(
             stopped: false,
         });
         shared.stop_sent.store(false, Ordering::Release);
+        shared.observe(|| Observation::Sent {
+            t: clock.now(),
+            trajectory: trajectory.clone(),
+            waypoints: waypoints.clone(),
+        });
         shared.event(
             clock.now(),
             EventKind::Sent {
@@ -950,6 +989,7 @@ fn frame_loop(
             continue;
         };
         last_index = Some(tf.index);
+        let previous_stamp = last_stamp;
         last_stamp = tf.stamp;
         // The CNN's fits that arrived meanwhile.
         while let Ok((fits, age)) = cnn_rx.try_recv() {
@@ -1032,6 +1072,23 @@ fn frame_loop(
             });
         }
         shared.snapshot_cv.notify_all();
+        // The recording: the frame as used (its joints, the RTDE samples since the frame
+        // before), the world after it and the decision; cloned only when recorded.
+        shared.observe(|| Observation::Frame {
+            frame: evade_camera::TimedFrame {
+                index: tf.index,
+                stamp: tf.stamp,
+                joints: Some(joints),
+                frame: tf.frame.clone(),
+            },
+            joint_samples: history.between(previous_stamp, tf.stamp),
+        });
+        shared.observe(|| Observation::World {
+            index: tf.index,
+            stamp: tf.stamp,
+            decision,
+            obstacles: update.obstacles.clone(),
+        });
         lock(&shared.counters).used += 1;
         lock(&shared.timings).push(FrameTiming {
             index: tf.index,

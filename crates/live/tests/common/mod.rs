@@ -15,7 +15,7 @@ use evade_camera::sim_source::{ScriptedObject, SimCamera, SimCameraConfig};
 use evade_geometry::{RobotBody, Scene};
 use evade_kinematics::{Arm, Joints};
 use evade_live::stages::MotionConfig;
-use evade_live::{Clock, LiveConfig, LiveInputs, LiveOutcome, run_live};
+use evade_live::{Clock, LiveConfig, LiveInputs, LiveOutcome};
 use evade_planner::{Goal, Trajectory};
 use evade_ur::execute::{Endpoints, ExecuteOptions, Method, RobotLink};
 use evade_ur::script::{ServojLayout, ServojParams};
@@ -85,6 +85,19 @@ pub fn run(
     config: &LiveConfig,
     first: Option<(Trajectory, Vec<Joints>)>,
 ) -> LiveOutcome {
+    run_observed(rig, cell, source, goal, config, first, None)
+}
+
+/// [`run`] with an observer (a recording).
+pub fn run_observed(
+    rig: &mut Rig,
+    cell: &Scene,
+    source: &mut dyn evade_camera::FrameSource,
+    goal: Joints,
+    config: &LiveConfig,
+    first: Option<(Trajectory, Vec<Joints>)>,
+    observer: Option<&evade_live::record::Observer>,
+) -> LiveOutcome {
     let motion = MotionConfig::default();
     let perception = PerceptionConfig::default();
     let method = Method::Servoj {
@@ -104,7 +117,15 @@ pub fn run(
         clock: rig.clock,
         first,
     };
-    run_live(&mut rig.link, source, &Goal::Joints(goal), &inputs, config).expect("the loop")
+    evade_live::run_live_observed(
+        &mut rig.link,
+        source,
+        &Goal::Joints(goal),
+        &inputs,
+        config,
+        observer,
+    )
+    .expect("the loop")
 }
 
 /// Counts contacts of the simulated arm with scripted objects (sampled every 2 ms on the
