@@ -6,7 +6,7 @@
 //!
 //! | topic | schema name | message |
 //! | --- | --- | --- |
-//! | `/evade/obstacles` | `evade/Obstacles` | evade-vision's `obstacles.json` object: `{"obstacles": [...]}` in the robot base frame; a recorded live run adds `frame` (the frame's index), `decision` (`idle`: no motion, `clear`: the rest of the path certified free, `stop`: a stop was sent) and, per obstacle, `track_id` and `speed` (m/s) of the world model |
+//! | `/evade/obstacles` | `evade/Obstacles` | evade-vision's `obstacles.json` object: `{"obstacles": [...]}` in the robot base frame; a recorded live run adds `frame` (the frame's index), `joints` (those it was perceived at), `decision` (`idle`: no motion, `clear`: the rest of the path certified free, `stop`: a stop was sent) and, per obstacle, `track_id` and `speed` (m/s) of the world model |
 //! | `/evade/trajectory` | `evade/Trajectory` | evade-planner's `Trajectory`: `{"t": [s], "q": [[rad; 6]], "qd": [[rad/s; 6]]}`, `t` from the start of the motion; a recorded live run adds `waypoints` (the path's, rad) |
 //! | `/evade/events` | `evade/RunEvent` | [`RunEvent`](crate::RunEvent): `{"kind": "first_seen"\|"plan"\|"plan_failed"\|"stop"\|"at_rest"\|"replan"\|"goal_reached"\|"gave_up"\|"failed", "reason": "…", "joints": [rad; 6]?, "frame": index?}` |
 //!
@@ -35,6 +35,7 @@ pub const OBSTACLES: &str = r#"{
   "required": ["obstacles"],
   "properties": {
     "frame": {"type": "integer", "minimum": 0, "description": "index of the frame (a recorded live run)"},
+    "joints": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6, "description": "the joints the frame was perceived at, rad (a recorded live run)"},
     "decision": {"type": "string", "enum": ["idle", "clear", "stop"], "description": "the watcher's decision on this frame (a recorded live run)"},
     "obstacles": {
       "type": "array",

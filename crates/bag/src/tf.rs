@@ -150,8 +150,27 @@ impl TfTree {
 
 /// A `TransformStamped`'s translation and quaternion as a pose; a non-unit quaternion is an
 /// error.
+///
+/// A rotation that is a signed permutation of the axes within the precision of a quaternion
+/// (every matrix entry within 1e-12 of 0 or ±1: a camera looking along an axis of the base
+/// frame) is made exact, so that such a pose written to a bag reads back bit for bit (and a
+/// replayed frame back-projects to the same points as the recorded one).
 pub fn pose_of(translation: [f64; 3], rotation: [f64; 4]) -> Result<Pose, String> {
-    Pose::from_quaternion(translation, rotation).map_err(|e| e.to_string())
+    let pose = Pose::from_quaternion(translation, rotation).map_err(|e| e.to_string())?;
+    let m = pose.rotation.to_cols_array();
+    let snap = |v: f64| {
+        [0.0f64, 1.0, -1.0]
+            .into_iter()
+            .find(|&exact| (v - exact).abs() < 1e-12)
+    };
+    match m.iter().map(|&v| snap(v)).collect::<Option<Vec<f64>>>() {
+        Some(exact) => {
+            let mut cols = [0.0; 9];
+            cols.copy_from_slice(&exact);
+            Ok(Pose::new(glam::DMat3::from_cols_array(&cols), pose.translation))
+        }
+        None => Ok(pose),
+    }
 }
 
 /// The translation and `[x, y, z, w]` quaternion of a pose.
@@ -168,6 +187,33 @@ mod tests {
     fn close(a: &Pose, b: &Pose) -> bool {
         let (dt, dr) = a.distance(b);
         dt < 1e-9 && dr < 1e-9
+    }
+
+    /// A camera looking along the base frame's axes reads back exactly from its quaternion;
+    /// a tilted one within float noise.
+    #[test]
+    fn axis_aligned_rotations_round_trip_exactly() {
+        let aligned = Pose::new(
+            DMat3::from_cols(
+                DVec3::new(-1.0, 0.0, 0.0),
+                DVec3::new(0.0, 0.0, -1.0),
+                DVec3::new(0.0, -1.0, 0.0),
+            ),
+            DVec3::new(0.0, 1.75, 0.1),
+        );
+        for r in [DMat3::IDENTITY, DMat3::from_rotation_z(std::f64::consts::FRAC_PI_2)] {
+            let pose = Pose::new(r * aligned.rotation, aligned.translation);
+            let (t, q) = parts_of(&pose);
+            let back = pose_of(t, q).unwrap();
+            let exact = Pose::new(
+                DMat3::from_cols_array(&pose.rotation.to_cols_array().map(f64::round)),
+                pose.translation,
+            );
+            assert_eq!(back, exact);
+        }
+        let tilted = Pose::new(DMat3::from_rotation_x(0.3), DVec3::new(0.0, 1.7, 0.1));
+        let (t, q) = parts_of(&tilted);
+        assert!(close(&pose_of(t, q).unwrap(), &tilted));
     }
 
     #[test]

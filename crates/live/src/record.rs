@@ -62,6 +62,8 @@ pub enum Observation {
         index: u64,
         /// The frame's stamp, loop clock, s.
         stamp: f64,
+        /// The joints the frame was perceived at.
+        joints: Joints,
         /// The watcher's decision.
         decision: Decision,
         /// The tracked obstacles.
@@ -340,6 +342,7 @@ struct TrackedMsg<'a> {
 #[derive(Serialize)]
 struct WorldMsg<'a> {
     frame: u64,
+    joints: Joints,
     decision: Decision,
     obstacles: Vec<TrackedMsg<'a>>,
 }
@@ -472,11 +475,13 @@ fn write_one(
         Observation::World {
             index,
             stamp,
+            joints,
             decision,
             obstacles,
         } => {
             let msg = WorldMsg {
                 frame: index,
+                joints,
                 decision,
                 obstacles: obstacles
                     .iter()

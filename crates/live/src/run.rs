@@ -1086,6 +1086,7 @@ fn frame_loop(
         shared.observe(|| Observation::World {
             index: tf.index,
             stamp: tf.stamp,
+            joints,
             decision,
             obstacles: update.obstacles.clone(),
         });

@@ -182,6 +182,8 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
 
     // The bag: frames with joints at every frame, evade's topics.
     let bag = Bag::open(&recorded, &BagOptions::default()).unwrap();
+    // The camera reads back exactly (intrinsics, and the pose through /tf_static).
+    assert_eq!(bag.frame(0).unwrap().frame.camera, test_cam);
     assert_eq!(bag.frames().len() as u64, outcome.counters.used);
     assert!(bag.has_joints());
     let worlds = json_messages(&recorded, schema::OBSTACLES_TOPIC).unwrap();
@@ -252,16 +254,25 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
         again.len(),
         worlds.len()
     );
-    // The world model after every frame is the recorded one.
+    // Each frame perceived at its recorded joints, and the world model after every frame
+    // is the recorded one.
+    let mut differ = Vec::new();
     for (k, (a, b)) in worlds.iter().zip(&again).enumerate() {
         assert_eq!(b.value["frame"].as_u64(), Some(k as u64), "replay frame order");
-        if let Err(e) = close(&world_without_speeds(&a.value), &world_without_speeds(&b.value), 1e-9) {
-            panic!(
+        assert_eq!(a.value["joints"], b.value["joints"], "frame {k}: joints");
+        if let Err(e) = close(
+            &world_without_speeds(&a.value),
+            &world_without_speeds(&b.value),
+            1e-9,
+        ) {
+            eprintln!(
                 "frame {k} (recorded index {}): the replayed world differs: {e}",
                 recorded_frames[k]
             );
+            differ.push(k);
         }
     }
+    assert!(differ.is_empty(), "worlds differ at {differ:?}");
     // The first stop on the same frame; every earlier frame clear or idle in both.
     let replay_stops = stop_positions(&again);
     assert_eq!(
