@@ -9,8 +9,13 @@
 //! `report/index.html` + `report/summary.json`. Scene 5 (an object crosses the path) runs
 //! through the live loop (`evade_live::run_live`), whose timeline (first sightings, stops,
 //! replans) goes into the report's notes; scene 4 keeps its one-stop watcher.
+//!
+//! `--record DIR` writes one ROS 2 bag per scene, `DIR/sceneN.mcap`: scene 5's is the live
+//! loop's recording (every frame, joint states, obstacles per frame, paths, events; see
+//! `evade_live::record`); scenes 1–4 hold their one perceived frame, its obstacles, the paths
+//! sent and how the scene ended (scene 4's watcher frames are not recorded).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -61,6 +66,10 @@ pub struct DemoArgs {
     /// replans).
     #[arg(long, value_delimiter = ',')]
     pub scenes: Option<Vec<String>>,
+    /// Record each scene as a ROS 2 bag, DIR/sceneN.mcap (created if missing; its parent
+    /// must exist).
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
 }
 
 /// Everything one scene produced.
@@ -78,6 +87,14 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
         ..MotionConfig::default()
     };
     motion.validate()?;
+    if let Some(dir) = &args.record {
+        if dir.exists() && !dir.is_dir() {
+            bail!("--record {}: not a directory", dir.display());
+        }
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--record {}: cannot create the directory", dir.display()))?;
+        super::run::check_record_path(&dir.join("scene1.mcap"), None)?;
+    }
     let segmenter = if args.no_cnn {
         None
     } else {
@@ -146,6 +163,7 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             _ => Dynamic::Static,
         };
         let mut live_latency = Vec::new();
+        let record = args.record.as_ref().map(|d| d.join(format!("{name}.mcap")));
         let result = run_scene(
             name,
             description,
@@ -156,6 +174,7 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             &motion,
             args.seed,
             &mut live_latency,
+            record.as_deref(),
         );
         if !live_latency.is_empty() {
             println!(
@@ -376,6 +395,7 @@ fn run_scene(
     motion: &MotionConfig,
     seed: u64,
     live_latency: &mut Vec<String>,
+    record: Option<&Path>,
 ) -> Result<SceneOutcome> {
     let start = truth.start.ok_or_else(|| anyhow!("scene has no start"))?;
     let goal = truth.goal.ok_or_else(|| anyhow!("scene has no goal"))?;
@@ -544,8 +564,22 @@ fn run_scene(
             &mut notes,
             &mut figures,
             live_latency,
+            record,
         )?
     };
+    if let Some(path) = record
+        && dynamic != Dynamic::MovingForearm
+    {
+        record_one_shot(
+            path,
+            &frame,
+            &q_now,
+            &perceived,
+            (&planned.trajectory, &planned.plan.path.waypoints),
+            &exec,
+        )?;
+        notes.push(format!("recorded: {}", path.display()));
+    }
     let collisions = sim.handle.controller().collisions();
     if let Some(e) = &exec.error {
         notes.push(format!("execution: {e}"));
@@ -809,6 +843,7 @@ fn live_execute(
     notes: &mut Vec<String>,
     figures: &mut Vec<Figure>,
     live_latency: &mut Vec<String>,
+    record: Option<&Path>,
 ) -> Result<Executed> {
     let moving = script.iter().any(|s| s.velocity != DVec3::ZERO);
     let clock = evade_live::Clock::start();
@@ -861,14 +896,37 @@ fn live_execute(
         cnn_before_first_plan: segmenter.is_some(),
         ..evade_live::LiveConfig::default()
     };
-    let outcome = evade_live::run_live(
+    let recorder = record
+        .map(|path| {
+            evade_live::record::Recorder::start(
+                path,
+                clock,
+                evade_live::record::RecordOptions::default(),
+            )
+        })
+        .transpose()?;
+    let outcome = evade_live::run_live_observed(
         &mut sim.link,
         &mut source,
         &Goal::Joints(first.0.q[first.0.q.len() - 1]),
         &inputs,
         &config,
-    )?;
+        recorder.as_ref().map(|r| r.observer()),
+    );
     drop(source);
+    if let Some(r) = recorder {
+        if let Err(e) = &outcome {
+            r.fail(&e.to_string());
+        }
+        let stats = r.finish()?;
+        notes.push(format!(
+            "recorded: {} ({} frames, {} dropped)",
+            stats.path.display(),
+            stats.frames,
+            stats.dropped_frames
+        ));
+    }
+    let outcome = outcome?;
     let counts = contacts.finish();
     for e in &outcome.events {
         let line = match &e.kind {
@@ -943,6 +1001,88 @@ fn live_execute(
     executed.script_contacts_moving = counts.moving;
     executed.safe_stop = matches!(outcome.ending, evade_live::Ending::GaveUp(_));
     Ok(executed)
+}
+
+/// `--record` of a scene without the live loop: its one frame (at the capture joints), the
+/// obstacles perceived in it, the path sent (and, on /evade/trajectory only, scene 4's
+/// replanned one) and how it ended.
+fn record_one_shot(
+    path: &Path,
+    frame: &Frame,
+    q: &Joints,
+    perceived: &Perceived,
+    first: (&evade_planner::Trajectory, &[Joints]),
+    exec: &Executed,
+) -> Result<()> {
+    use evade_live::record::{Observation, RecordOptions, Recorder};
+    use evade_live::{Event, EventKind};
+    let clock = evade_live::Clock::start();
+    let recorder = Recorder::start(path, clock, RecordOptions::default())?;
+    let obs = recorder.observer();
+    let stamp = clock.now();
+    obs.send(Observation::Frame {
+        frame: evade_camera::TimedFrame {
+            index: 0,
+            stamp,
+            joints: Some(*q),
+            frame: frame.clone(),
+        },
+        joint_samples: Vec::new(),
+    });
+    obs.send(Observation::World {
+        index: 0,
+        stamp,
+        joints: *q,
+        decision: evade_live::latency::Decision::Idle,
+        obstacles: perceived
+            .obstacles
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| evade_vision::memory::TrackedObstacle {
+                obstacle: o.clone(),
+                id: i as u64 + 1,
+                speed: 0.0,
+                first_seen: stamp,
+            })
+            .collect(),
+    });
+    let send = |trajectory: &evade_planner::Trajectory, waypoints: &[Joints]| {
+        let t = clock.now();
+        obs.send(Observation::Sent {
+            t,
+            trajectory: trajectory.clone(),
+            waypoints: waypoints.to_vec(),
+        });
+        obs.send(Observation::Event(Event {
+            t,
+            kind: EventKind::Sent {
+                plan_us: 0.0,
+                path_length: pipeline::path_length(waypoints),
+                duration: trajectory.duration(),
+                waypoints: waypoints.to_vec(),
+            },
+        }));
+    };
+    send(first.0, first.1);
+    if exec.replanned {
+        // Scene 4's replanned path (its watcher's frames and stop are not recorded).
+        obs.send(Observation::Sent {
+            t: clock.now(),
+            trajectory: exec.trajectory.clone(),
+            waypoints: Vec::new(),
+        });
+    }
+    let t = clock.now();
+    match &exec.error {
+        None => obs.send(Observation::Event(Event {
+            t,
+            kind: EventKind::GoalReached,
+        })),
+        Some(e) => obs.failed(t, e),
+    }
+    recorder.finish()?;
+    Ok(())
 }
 
 /// The live loop's simulated camera rate in the demo, Hz.

@@ -372,6 +372,55 @@ pub struct RunArgs {
     /// Plan and validate, but send nothing to the robot.
     #[arg(long)]
     pub dry_run: bool,
+    /// Record the run as a ROS 2 bag (MCAP): every frame the loop used (colour, depth, camera
+    /// info, /tf_static), /joint_states, and evade's /evade/obstacles, /evade/trajectory and
+    /// /evade/events. `evade run --frames FILE.mcap` plays it back. The directory must exist.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+}
+
+/// Checks a `--record` path before anything starts: a `.mcap` name (what `--frames` reads as
+/// a bag), in an existing, writable directory, not a directory itself, not the input.
+pub fn check_record_path(record: &Path, input: Option<&Path>) -> Result<()> {
+    let shown = record.display();
+    if record.extension().and_then(|e| e.to_str()) != Some("mcap") {
+        bail!("--record {shown}: the file name must end in .mcap (what --frames reads as a bag)");
+    }
+    if record.is_dir() {
+        bail!("--record {shown} is a directory; give a file name ending in .mcap");
+    }
+    let name = record
+        .file_name()
+        .ok_or_else(|| anyhow!("--record {shown}: no file name"))?;
+    let parent = match record.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !parent.is_dir() {
+        bail!(
+            "--record {shown}: the directory {} does not exist",
+            parent.display()
+        );
+    }
+    if let Some(input) = input {
+        let target = parent
+            .canonicalize()
+            .with_context(|| format!("--record {shown}"))?
+            .join(name);
+        if input.canonicalize().is_ok_and(|i| i == target) {
+            bail!("--record {shown} is the run's input (--frames); record to another file");
+        }
+    }
+    // Writable: the recorder writes a hidden temporary beside the file and renames it.
+    let probe = parent.join(format!(
+        ".{}.probe-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    std::fs::File::create(&probe)
+        .with_context(|| format!("--record {shown}: cannot write in {}", parent.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// Runs `evade run`.
@@ -402,6 +451,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     }
     config.task.teach |= args.teach;
     config.validate()?;
+    if let Some(record) = &args.record {
+        if args.dry_run {
+            bail!("--record records a live run; --dry-run sends nothing (leave one out)");
+        }
+        let input = (config.camera.source != "sim").then(|| Path::new(&config.camera.source));
+        check_record_path(record, input)?;
+    }
 
     let mut cell = evade_camera::scenario::load_scene(&config.cell.scene)
         .map_err(|e| anyhow!("cell.scene: {e}"))?;
@@ -563,14 +619,38 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         live.margin.constant,
         live.margin.deceleration
     );
-    let outcome = evade_live::run_live(&mut link, &mut *source, &goal, &inputs, &live);
+    let recorder = match &args.record {
+        Some(path) => Some(
+            evade_live::record::Recorder::start(
+                path,
+                clock,
+                evade_live::record::RecordOptions::default(),
+            )
+            .map_err(|e| anyhow!("--record: {e}"))?,
+        ),
+        None => None,
+    };
+    let outcome = evade_live::run_live_observed(
+        &mut link,
+        &mut *source,
+        &goal,
+        &inputs,
+        &live,
+        recorder.as_ref().map(|r| r.observer()),
+    );
     drop(source);
+    // The bag is completed whatever the run's end (an error is its `failed` event).
+    let recording = recorder.map(|r| {
+        if let Err(e) = &outcome {
+            r.fail(&format!("{e:#}"));
+        }
+        finish_recording(r)
+    });
     let collisions = sim.as_ref().map(|s| s.controller().collisions());
     let outcome = match outcome {
         Ok(o) => o,
         Err(e) => {
-            let summary =
-                json!({ "executed": false, "error": format!("{e:#}"), "collisions": collisions });
+            let summary = json!({ "executed": false, "error": format!("{e:#}"), "collisions": collisions, "recording": recording });
             println!("{summary}");
             if let Some(s) = sim {
                 s.stop();
@@ -578,11 +658,17 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             return Err(anyhow!(e));
         }
     };
-    let summary = live_summary(&outcome, &q_now, collisions);
+    let mut summary = live_summary(&outcome, &q_now, collisions);
+    if let Some(r) = &recording {
+        summary["recording"] = json!(r);
+    }
     print_latency(&outcome);
     println!("{summary}");
     if let Some(s) = sim {
         s.stop();
+    }
+    if let Some(e) = recording.as_ref().and_then(|r| r.get("error")) {
+        bail!("the run ended ({:?}) but its recording failed: {e}", outcome.ending);
     }
     match &outcome.ending {
         evade_live::Ending::GoalReached => Ok(ExitCode::SUCCESS),
@@ -591,6 +677,29 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             Ok(ExitCode::from(2))
         }
         evade_live::Ending::Failed(e) => Err(anyhow!("{e}")),
+    }
+}
+
+/// Completes a recording and says what it wrote (stderr); the summary's `recording` value.
+fn finish_recording(recorder: evade_live::record::Recorder) -> serde_json::Value {
+    match recorder.finish() {
+        Ok(stats) => {
+            eprintln!(
+                "recorded {}: {} frames, {} joint states, {} trajectories, {} events ({} frames dropped, {} not written)",
+                stats.path.display(),
+                stats.frames,
+                stats.joint_states,
+                stats.trajectories,
+                stats.events,
+                stats.dropped_frames,
+                stats.write_errors
+            );
+            json!(stats)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            json!({ "error": e.to_string() })
+        }
     }
 }
 
