@@ -17,8 +17,19 @@
 //!   [`bag_info`] lists topics, types, counts and rates.
 //! - Writing: [`BagWriter`] (any topic, CDR with its `ros2msg` schema or JSON with a JSON
 //!   Schema) and [`BagRecorder`] (a run: frames, joint states and evade's own topics,
-//!   obstacles, trajectories and stop/replan events, see [`schema`]). Files open in Foxglove
-//!   and `ros2 bag info`.
+//!   obstacles per frame, trajectories and [`RunEvent`]s — first sightings, plans, stops with
+//!   the frame that decided them, rest, replans, the goal, give-ups, failures — see
+//!   [`schema`]). Files are written to a hidden temporary and renamed into place when
+//!   finished, so a file under its name is complete. The live loop's recorder
+//!   (`evade_live::record`, `evade run --record`) writes through [`BagRecorder`];
+//!   [`json_messages`] reads evade's topics back (JSON or `std_msgs/msg/String`). The files
+//!   carry rosbag2's `ros2` profile, `ros2msg` schemas and channel metadata, for Foxglove
+//!   and `ros2 bag info`; PyPI `rosbags` reads them (tested) when evade's topics are
+//!   `std_msgs/msg/String` ([`EvadeEncoding::RosString`]: rosbags does not read `jsonschema`
+//!   channels).
+//! - A camera pose on `/tf_static` that looks along the base frame's axes reads back exactly
+//!   ([`tf::pose_of`]), so a recorded frame of such a camera back-projects bit for bit on
+//!   replay.
 //!
 //! Messages: `sensor_msgs/msg/Image` (colour `rgb8`, `bgr8`, `rgba8`, `bgra8`; depth `16UC1`
 //! millimetres or `32FC1` metres, registered to the colour image), `sensor_msgs/msg/CameraInfo`
@@ -190,8 +201,8 @@ pub enum BagError {
     Invalid(String),
 }
 
-/// Fuzz entry point: decodes arbitrary bytes as every message type this crate reads, and
-/// converts the images and camera info; never panics.
+/// Fuzz entry point: decodes arbitrary bytes as every message type this crate reads (evade's
+/// JSON-in-String topics too), and converts the images and camera info; never panics.
 pub fn fuzz_cdr(data: &[u8]) {
     if let Ok(img) = msgs::Image::decode(data) {
         let _ = convert::color_from_msg(&img);
@@ -207,6 +218,10 @@ pub fn fuzz_cdr(data: &[u8]) {
         }
     }
     let _ = msgs::JointStateMsg::decode(data);
+    // evade's topics as `std_msgs/msg/String` JSON ([`json_messages`]).
+    if let Ok(text) = msgs::decode_string(data) {
+        let _ = serde_json::from_str::<serde_json::Value>(&text);
+    }
 }
 
 #[cfg(test)]

@@ -235,3 +235,50 @@ fn bad_record_paths_fail_before_the_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("is a directory"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `evade demo --record DIR`: one bag per scene, named by scene; scene 5's is the live loop's
+/// recording (many frames, its events), scene 1's its one frame and path.
+#[test]
+fn demo_records_one_bag_per_scene() {
+    let dir = temp("demo");
+    let bags = dir.join("bags");
+    let out = evade()
+        .args(["demo", "--no-cnn", "--scenes", "scene1,scene5", "--out"])
+        .arg(dir.join("report"))
+        .arg("--record")
+        .arg(&bags)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // Scene 5 may end in a safe stop; the recording is there either way.
+    assert!(out.status.code().is_some(), "{stderr}");
+    let scene1 = evade_bag::Bag::open(&bags.join("scene1.mcap"), &Default::default())
+        .unwrap_or_else(|e| panic!("scene1.mcap: {e}\n{stderr}"));
+    assert_eq!(scene1.frames().len(), 1);
+    assert!(scene1.has_joints());
+    let kinds = |path: &Path| -> Vec<String> {
+        evade_bag::json_messages(path, evade_bag::schema::EVENTS_TOPIC)
+            .unwrap()
+            .iter()
+            .map(|e| e.value["kind"].as_str().unwrap_or("").to_string())
+            .collect()
+    };
+    let k1 = kinds(&bags.join("scene1.mcap"));
+    assert_eq!(k1, ["plan", "goal_reached"], "{stderr}");
+    let scene5 = evade_bag::Bag::open(&bags.join("scene5.mcap"), &Default::default())
+        .unwrap_or_else(|e| panic!("scene5.mcap: {e}\n{stderr}"));
+    assert!(scene5.frames().len() >= 5, "{}", scene5.frames().len());
+    let k5 = kinds(&bags.join("scene5.mcap"));
+    assert_eq!(k5.first().map(String::as_str), Some("plan"), "{k5:?}");
+    assert!(
+        k5.iter()
+            .any(|k| k == "goal_reached" || k == "gave_up" || k == "failed"),
+        "{k5:?}"
+    );
+    let names: Vec<String> = std::fs::read_dir(&bags)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

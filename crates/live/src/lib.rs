@@ -49,9 +49,16 @@
 //!
 //! - **Recorded streams** (a bag, stamped frame directories) are put on the loop's clock by
 //!   [`rebase::OnLoopClock`] so that frame ages and stalls mean the same as for a live camera.
+//! - **Recording a run** ([`record`]): [`run_live_observed`] hands an
+//!   [`record::Observer`] every frame used (with its joints and the RTDE samples since the
+//!   frame before), the world model and decision after it, every path sent, every event and
+//!   the ending; [`record::Recorder`] writes them on its own thread into an MCAP bag that
+//!   `evade run --frames` plays back. The observer never holds up a decision (a bounded queue;
+//!   when full, frames are dropped and counted); [`run_live`] has none and clones nothing.
 //!
-//! Main types: [`run_live`], [`LiveConfig`], [`LiveOutcome`], [`Event`], [`FrameTiming`],
-//! [`watch::Margin`], [`history::JointHistory`], [`LiveError`].
+//! Main types: [`run_live`], [`run_live_observed`], [`LiveConfig`], [`LiveOutcome`], [`Event`],
+//! [`FrameTiming`], [`watch::Margin`], [`history::JointHistory`], [`record::Recorder`],
+//! [`LiveError`].
 
 #![deny(missing_docs)]
 
