@@ -896,7 +896,11 @@ pub fn json_messages(path: &Path, topic: &str) -> Result<Vec<JsonMessage>, BagEr
                 }
                 crate::msgs::decode_string(&msg.data).map_err(|e| bad(e.to_string()))?
             }
-            other => return Err(bad(format!("message encoding `{other}` is not json or cdr"))),
+            other => {
+                return Err(bad(format!(
+                    "message encoding `{other}` is not json or cdr"
+                )));
+            }
         };
         let value = serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
         out.push(JsonMessage {
@@ -907,7 +911,6 @@ pub fn json_messages(path: &Path, topic: &str) -> Result<Vec<JsonMessage>, BagEr
     }
     Ok(out)
 }
-
 
 /// Lists the topics of a bag with their types, counts and rates (one streaming pass over the
 /// messages' log times).

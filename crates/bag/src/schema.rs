@@ -127,7 +127,13 @@ mod tests {
             .collect();
         let names: Vec<String> = kinds
             .iter()
-            .map(|k| serde_json::to_value(k).unwrap().as_str().unwrap().to_string())
+            .map(|k| {
+                serde_json::to_value(k)
+                    .unwrap()
+                    .as_str()
+                    .unwrap()
+                    .to_string()
+            })
             .collect();
         assert_eq!(listed, names);
     }

@@ -167,7 +167,10 @@ pub fn pose_of(translation: [f64; 3], rotation: [f64; 4]) -> Result<Pose, String
         Some(exact) => {
             let mut cols = [0.0; 9];
             cols.copy_from_slice(&exact);
-            Ok(Pose::new(glam::DMat3::from_cols_array(&cols), pose.translation))
+            Ok(Pose::new(
+                glam::DMat3::from_cols_array(&cols),
+                pose.translation,
+            ))
         }
         None => Ok(pose),
     }
@@ -201,7 +204,10 @@ mod tests {
             ),
             DVec3::new(0.0, 1.75, 0.1),
         );
-        for r in [DMat3::IDENTITY, DMat3::from_rotation_z(std::f64::consts::FRAC_PI_2)] {
+        for r in [
+            DMat3::IDENTITY,
+            DMat3::from_rotation_z(std::f64::consts::FRAC_PI_2),
+        ] {
             let pose = Pose::new(r * aligned.rotation, aligned.translation);
             let (t, q) = parts_of(&pose);
             let back = pose_of(t, q).unwrap();

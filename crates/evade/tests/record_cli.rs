@@ -42,7 +42,10 @@ fn config(dir: &Path) -> PathBuf {
         ("stall_periods = 3.0", "stall_periods = 20.0"),
         ("cnn = true", "cnn = false"),
     ] {
-        assert!(text.contains(from), "the default configuration has no `{from}`");
+        assert!(
+            text.contains(from),
+            "the default configuration has no `{from}`"
+        );
         text = text.replacen(from, to, 1);
     }
     let path = dir.join("run.toml");
@@ -56,7 +59,8 @@ fn rosbags_available() -> bool {
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
-        let msg = "python3 with the PyPI package rosbags not found (python3 -m pip install rosbags)";
+        let msg =
+            "python3 with the PyPI package rosbags not found (python3 -m pip install rosbags)";
         if std::env::var("EVADE_REQUIRE_EXTERNAL").as_deref() == Ok("1") {
             panic!("{msg}; EVADE_REQUIRE_EXTERNAL=1 requires it");
         }
@@ -115,7 +119,10 @@ fn a_recorded_run_reads_back_with_evade_and_with_rosbags() {
     assert_eq!(count("/camera/aligned_depth_to_color/image_raw"), frames);
     assert_eq!(count("/camera/color/camera_info"), frames);
     assert_eq!(count("/tf_static"), 1);
-    assert!(count("/joint_states") > frames, "RTDE samples and one per frame");
+    assert!(
+        count("/joint_states") > frames,
+        "RTDE samples and one per frame"
+    );
     assert_eq!(count("/evade/obstacles"), frames);
     assert_eq!(count("/evade/trajectory"), 1);
     assert!(count("/evade/events") >= 2, "{info}");
@@ -152,7 +159,10 @@ fn a_recorded_run_reads_back_with_evade_and_with_rosbags() {
         );
         let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
         assert_eq!(v["/camera/color/image_raw"]["count"].as_u64(), Some(frames));
-        assert_eq!(v["/camera/color/image_raw"]["type"], "sensor_msgs/msg/Image");
+        assert_eq!(
+            v["/camera/color/image_raw"]["type"],
+            "sensor_msgs/msg/Image"
+        );
         assert_eq!(
             v["/camera/color/image_raw"]["first"],
             serde_json::json!(["rgb8", 960, 540, 960 * 540 * 3])

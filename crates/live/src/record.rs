@@ -408,7 +408,10 @@ fn run_event(kind: &EventKind, stopped_before: bool) -> RunEvent {
         },
         EventKind::AtRest { q } => RunEvent {
             joints: Some(*q),
-            ..event(RunEventKind::AtRest, "the arm is at rest after the stop".into())
+            ..event(
+                RunEventKind::AtRest,
+                "the arm is at rest after the stop".into(),
+            )
         },
         EventKind::GoalReached => event(RunEventKind::GoalReached, "the goal was reached".into()),
         EventKind::GaveUp { message } => event(RunEventKind::GaveUp, message.clone()),
@@ -428,7 +431,13 @@ fn write_loop(
     };
     let mut stopped_before = false;
     while let Some(observation) = rx.next() {
-        let result = write_one(&mut bag, observation, epoch, &mut stats, &mut stopped_before);
+        let result = write_one(
+            &mut bag,
+            observation,
+            epoch,
+            &mut stats,
+            &mut stopped_before,
+        );
         if let Err(e) = result {
             if stats.write_errors == 0 {
                 tracing::error!("recording: {e}");
@@ -580,8 +589,14 @@ mod tests {
         assert!(matches!(obs.next(), Some(Observation::Frame { .. })));
         obs.send(frame()); // room again
         assert_eq!(obs.dropped(), (1, 1));
-        assert!(matches!(obs.next(), Some(Observation::Event(Event { t: 1.0, .. }))));
-        assert!(matches!(obs.next(), Some(Observation::Event(Event { t: 2.0, .. }))));
+        assert!(matches!(
+            obs.next(),
+            Some(Observation::Event(Event { t: 1.0, .. }))
+        ));
+        assert!(matches!(
+            obs.next(),
+            Some(Observation::Event(Event { t: 2.0, .. }))
+        ));
         assert!(matches!(obs.next(), Some(Observation::Frame { .. })));
         obs.close();
         assert!(obs.next().is_none());

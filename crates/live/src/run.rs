@@ -517,7 +517,9 @@ pub fn run_live_observed(
         );
     }
     // The joint states after the last frame, and the ending.
-    let last_frame_stamp = lock(&shared.timings).last().map_or(f64::NEG_INFINITY, |t| t.stamp);
+    let last_frame_stamp = lock(&shared.timings)
+        .last()
+        .map_or(f64::NEG_INFINITY, |t| t.stamp);
     shared.observe(|| Observation::Joints(history.between(last_frame_stamp, f64::INFINITY)));
     shared.observe(|| Observation::Ended {
         t: clock.now(),

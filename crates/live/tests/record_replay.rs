@@ -53,7 +53,10 @@ fn world_without_speeds(v: &Value) -> Value {
 fn close(a: &Value, b: &Value, tol: f64) -> Result<(), String> {
     match (a, b) {
         (Value::Number(x), Value::Number(y)) => {
-            let (x, y) = (x.as_f64().unwrap_or(f64::NAN), y.as_f64().unwrap_or(f64::NAN));
+            let (x, y) = (
+                x.as_f64().unwrap_or(f64::NAN),
+                y.as_f64().unwrap_or(f64::NAN),
+            );
             if (x - y).abs() <= tol {
                 Ok(())
             } else {
@@ -220,8 +223,12 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
 
     // The replay: as fast as possible, a fresh controller, the same first path.
     let mut rig = common::rig(&physical);
-    let source = BagSource::open(&recorded, &BagOptions::default(), Playback::AsFastAsPossible)
-        .unwrap();
+    let source = BagSource::open(
+        &recorded,
+        &BagOptions::default(),
+        Playback::AsFastAsPossible,
+    )
+    .unwrap();
     let mut source = OnLoopClock::new(source, rig.clock, Rebase::AtDelivery);
     let recorder = Recorder::start(&replayed, rig.clock, RecordOptions::default()).unwrap();
     let replay = run_observed(
@@ -258,7 +265,11 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
     // is the recorded one.
     let mut differ = Vec::new();
     for (k, (a, b)) in worlds.iter().zip(&again).enumerate() {
-        assert_eq!(b.value["frame"].as_u64(), Some(k as u64), "replay frame order");
+        assert_eq!(
+            b.value["frame"].as_u64(),
+            Some(k as u64),
+            "replay frame order"
+        );
         assert_eq!(a.value["joints"], b.value["joints"], "frame {k}: joints");
         if let Err(e) = close(
             &world_without_speeds(&a.value),

@@ -668,7 +668,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         s.stop();
     }
     if let Some(e) = recording.as_ref().and_then(|r| r.get("error")) {
-        bail!("the run ended ({:?}) but its recording failed: {e}", outcome.ending);
+        bail!(
+            "the run ended ({:?}) but its recording failed: {e}",
+            outcome.ending
+        );
     }
     match &outcome.ending {
         evade_live::Ending::GoalReached => Ok(ExitCode::SUCCESS),
