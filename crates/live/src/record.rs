@@ -50,7 +50,7 @@ pub enum Observation {
     /// own, oldest first.
     Frame {
         /// The frame.
-        frame: TimedFrame,
+        frame: Box<TimedFrame>,
         /// RTDE samples since the previous frame.
         joint_samples: Vec<JointSample>,
     },
@@ -566,12 +566,12 @@ mod tests {
             labels: None,
         };
         Observation::Frame {
-            frame: TimedFrame {
+            frame: Box::new(TimedFrame {
                 index: 0,
                 stamp: 1.0,
                 joints: Some([0.0; 6]),
                 frame,
-            },
+            }),
             joint_samples: Vec::new(),
         }
     }

@@ -1077,12 +1077,12 @@ fn frame_loop(
         // The recording: the frame as used (its joints, the RTDE samples since the frame
         // before), the world after it and the decision; cloned only when recorded.
         shared.observe(|| Observation::Frame {
-            frame: evade_camera::TimedFrame {
+            frame: Box::new(evade_camera::TimedFrame {
                 index: tf.index,
                 stamp: tf.stamp,
                 joints: Some(joints),
                 frame: tf.frame.clone(),
-            },
+            }),
             joint_samples: history.between(previous_stamp, tf.stamp),
         });
         shared.observe(|| Observation::World {

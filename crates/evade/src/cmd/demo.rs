@@ -1021,12 +1021,12 @@ fn record_one_shot(
     let obs = recorder.observer();
     let stamp = clock.now();
     obs.send(Observation::Frame {
-        frame: evade_camera::TimedFrame {
+        frame: Box::new(evade_camera::TimedFrame {
             index: 0,
             stamp,
             joints: Some(*q),
             frame: frame.clone(),
-        },
+        }),
         joint_samples: Vec::new(),
     });
     obs.send(Observation::World {
