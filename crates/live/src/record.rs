@@ -322,7 +322,8 @@ impl Recorder {
 impl Drop for Recorder {
     fn drop(&mut self) {
         if let Some(thread) = self.thread.take() {
-            // Not finished: the writer drops its bag unfinished, which removes the temporary.
+            // Not finished (an early return, a panic unwinding): the writer completes the bag
+            // with what was recorded, so it is a valid file.
             self.observer.close();
             let _ = thread.join();
         }

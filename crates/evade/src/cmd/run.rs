@@ -7,7 +7,9 @@
 //! stamp for the self-filter), the CNN beside it → the world model → plan (joint or pose goal;
 //! IK picks the solution nearest the current joints) → validate → execute, watching every
 //! frame → stop, replan, resume → summary (JSON on stdout) and the latency budget (stderr).
-//! `--dry-run` plans once on the first frame and sends nothing.
+//! `--dry-run` plans once on the first frame and sends nothing. `--record FILE.mcap` records
+//! the run as a ROS 2 bag (`evade_live::record`; the path is checked before anything starts,
+//! and the bag is completed however the run ends), which `--frames FILE.mcap` plays back.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
