@@ -1,7 +1,11 @@
 //! Decoding a 960×540 colour + depth pair from a bag: `cargo bench -p evade-bag --bench decode`.
 //! `payloads`: the two CDR messages to evade's RGB and millimetre depth images (what playback
 //! does per frame once the bytes are read); `bag_frame`: `Bag::frame` on a one-frame bag file
-//! (open the file, stream to the messages, decode, camera pose and joints). Prints the CPU.
+//! (open the file, stream to the messages, decode, camera pose and joints). And the other way,
+//! what recording a run costs per frame: `record_frame` (`BagRecorder::record_frame` into a file:
+//! what the `live-record` thread does per frame, apart from joint states and JSON), and
+//! `frame clone` (all the frame thread itself does for a recording, besides a queue push).
+//! Prints the CPU.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use evade_bag::convert::{color_from_msg, depth_from_msg};
@@ -85,6 +89,38 @@ fn bench(c: &mut Criterion) {
     c.bench_function("bag_frame 960x540 from file", |b| {
         b.iter(|| std::hint::black_box(bag.frame(0).expect("frame")))
     });
+    c.bench_function("frame clone 960x540 (the frame thread's cost of a recording)", |b| {
+        b.iter(|| std::hint::black_box(frame.clone()))
+    });
+    let mut group = c.benchmark_group("record");
+    group.sample_size(10);
+    group.measurement_time(std::time::Duration::from_secs(3));
+    let mut round = 0u64;
+    group.bench_function("record_frame 960x540 to file", |b| {
+        b.iter_custom(|iters| {
+            round += 1;
+            let path = dir.join(format!("record-{round}.mcap"));
+            let mut rec =
+                BagRecorder::create(&path, RecorderOptions::default()).expect("create bag");
+            let mut timed = TimedFrame {
+                index: 0,
+                stamp: 1000.0,
+                joints: Some(q),
+                frame: frame.clone(),
+            };
+            let start = std::time::Instant::now();
+            for k in 0..iters {
+                timed.index = k;
+                timed.stamp = 1000.0 + k as f64 / 30.0;
+                rec.record_frame(&timed).expect("record");
+            }
+            rec.finish().expect("finish");
+            let took = start.elapsed();
+            let _ = std::fs::remove_file(&path);
+            took
+        })
+    });
+    group.finish();
     let _ = std::fs::remove_dir_all(&dir);
 }
 
