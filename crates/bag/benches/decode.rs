@@ -89,9 +89,10 @@ fn bench(c: &mut Criterion) {
     c.bench_function("bag_frame 960x540 from file", |b| {
         b.iter(|| std::hint::black_box(bag.frame(0).expect("frame")))
     });
-    c.bench_function("frame clone 960x540 (the frame thread's cost of a recording)", |b| {
-        b.iter(|| std::hint::black_box(frame.clone()))
-    });
+    c.bench_function(
+        "frame clone 960x540 (the frame thread's cost of a recording)",
+        |b| b.iter(|| std::hint::black_box(frame.clone())),
+    );
     let mut group = c.benchmark_group("record");
     group.sample_size(10);
     group.measurement_time(std::time::Duration::from_secs(3));
