@@ -52,9 +52,16 @@
 //!
 //! - **Recorded streams** (a bag, stamped frame directories) are put on the loop's clock by
 //!   [`rebase::OnLoopClock`] so that frame ages and stalls mean the same as for a live camera.
+//! - **Recording a run** ([`record`]): [`run_live_observed`] hands an
+//!   [`record::Observer`] every frame used (with its joints and the RTDE samples since the
+//!   frame before), the world model and decision after it, every path sent, every event and
+//!   the ending; [`record::Recorder`] writes them on its own thread into an MCAP bag that
+//!   `evade run --frames` plays back. The observer never holds up a decision (a bounded queue;
+//!   when full, frames are dropped and counted); [`run_live`] has none and clones nothing.
 //!
-//! Main types: [`run_live`], [`LiveConfig`], [`LiveOutcome`], [`Event`], [`FrameTiming`],
-//! [`watch::Margin`], [`history::JointHistory`], [`LiveError`].
+//! Main types: [`run_live`], [`run_live_observed`], [`LiveConfig`], [`LiveOutcome`], [`Event`],
+//! [`FrameTiming`], [`watch::Margin`], [`history::JointHistory`], [`record::Recorder`],
+//! [`LiveError`].
 
 #![deny(missing_docs)]
 
@@ -63,6 +70,7 @@ pub mod history;
 pub mod latency;
 pub mod priority;
 pub mod rebase;
+pub mod record;
 mod run;
 pub mod scene4;
 pub mod stages;
@@ -73,6 +81,7 @@ pub use latency::{FrameTiming, LatencySummary};
 pub use rebase::{OnLoopClock, Rebase};
 pub use run::{
     Ending, Event, EventKind, FrameCounters, GiveUp, LiveConfig, LiveInputs, LiveOutcome, run_live,
+    run_live_observed,
 };
 
 use std::time::Instant;
@@ -104,6 +113,9 @@ pub enum LiveError {
     /// A thread of the loop could not be started or died.
     #[error("loop thread: {0}")]
     Thread(String),
+    /// The run's recording could not be started or completed (names the file).
+    #[error("recording: {0}")]
+    Record(String),
 }
 
 /// The loop's clock: seconds since an origin, monotonic. Sources that stamp on it (the
