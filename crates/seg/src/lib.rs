@@ -57,6 +57,7 @@
 
 pub mod conv;
 pub mod eval;
+pub mod fast;
 pub mod image;
 pub mod init;
 pub mod model;
@@ -67,7 +68,7 @@ pub mod train;
 pub mod upsample;
 pub mod weights;
 
-pub use segmenter::Segmenter;
+pub use segmenter::{Engine, Segmenter};
 pub use upsample::Upsampling;
 
 use std::path::PathBuf;

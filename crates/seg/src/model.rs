@@ -108,14 +108,24 @@ impl ModelConfig {
 }
 
 /// Per-channel mean and standard deviation used to normalise 0..1 RGB input (ImageNet's).
-const RGB_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
-const RGB_STD: [f32; 3] = [0.229, 0.224, 0.225];
+pub(crate) const RGB_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+pub(crate) const RGB_STD: [f32; 3] = [0.229, 0.224, 0.225];
 /// Depth (metres) is normalised as `(d − DEPTH_MEAN) / DEPTH_STD`, a missing reading as 0
 /// (the mean): about the range of a table-top cell seen from 1–2 m.
 pub const DEPTH_MEAN: f32 = 1.6;
 /// See [`DEPTH_MEAN`].
 pub const DEPTH_STD: f32 = 0.5;
 const BN_EPS: f64 = 1e-5;
+
+/// One depth reading (metres) as the network reads it: `(d − DEPTH_MEAN) / DEPTH_STD`, a
+/// missing one (`≤ 0`, non-finite) 0.
+pub(crate) fn normalise_depth(d: f32) -> f32 {
+    if d > 0.0 && d.is_finite() {
+        (d - DEPTH_MEAN) / DEPTH_STD
+    } else {
+        0.0
+    }
+}
 
 // ---------------------------------------------------------------------------------------------
 // Building blocks
@@ -591,16 +601,7 @@ impl DeepLabV3Plus {
     pub fn normalise_rgbd(rgb: &Tensor, depth: &[f32]) -> Result<Tensor> {
         let (b, h, w, _) = rgb.dims4()?;
         let rgb = Self::normalise(rgb)?;
-        let d: Vec<f32> = depth
-            .iter()
-            .map(|&d| {
-                if d > 0.0 && d.is_finite() {
-                    (d - DEPTH_MEAN) / DEPTH_STD
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let d: Vec<f32> = depth.iter().map(|&d| normalise_depth(d)).collect();
         let d = Tensor::from_vec(d, (b, 1, h, w), rgb.device())?;
         Tensor::cat(&[&rgb, &d], 1)
     }

@@ -6,6 +6,7 @@ use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
 
 use crate::SegError;
+use crate::fast::FastNet;
 use crate::image::{Rgb, resize_depth_area, resize_rgb_area};
 use crate::model::{DeepLabV3Plus, ModelConfig};
 use crate::refine::{FrameView, Refiner};
@@ -19,10 +20,39 @@ pub const EMBEDDED_WEIGHTS: &[u8] = include_bytes!("../weights/deeplab_r18.safet
 /// The shipped boundary refiner, trained for [`EMBEDDED_WEIGHTS`] (`f16`).
 pub const EMBEDDED_REFINER: &[u8] = include_bytes!("../weights/refine.safetensors");
 
+/// Which forward pass computes the network's scores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// [`crate::fast::FastNet`]: the inference engine (the default for loaded weights).
+    Fast,
+    /// [`DeepLabV3Plus::cell_logits`] in candle: the training code's forward pass, the
+    /// reference the engine is tested against (and what a network in training uses).
+    Reference,
+}
+
+/// Wall time of each stage of one [`Segmenter::predict_rgbd`] ([`Segmenter::profile`]).
+#[derive(Debug, Clone, Default)]
+pub struct PredictProfile {
+    /// `(stage, shape or note, time)` in execution order; the network's own stages (fast
+    /// engine only) are prefixed `net:`.
+    pub stages: Vec<(String, String, std::time::Duration)>,
+}
+
+impl PredictProfile {
+    fn mark(&mut self, t: &mut std::time::Instant, stage: &str, note: String) {
+        let now = std::time::Instant::now();
+        self.stages.push((stage.to_string(), note, now - *t));
+        *t = now;
+    }
+}
+
 /// A DeepLab v3+ network ready for inference on the CPU.
 #[derive(Debug, Clone)]
 pub struct Segmenter {
     model: DeepLabV3Plus,
+    /// The same network for the inference engine (none for a network in training).
+    fast: Option<FastNet>,
+    engine: Engine,
     upsampling: Upsampling,
     /// Fingerprint of the weight file the network came from (none for a network in training).
     network: Option<String>,
@@ -59,18 +89,47 @@ impl Segmenter {
 
     fn from_weight_file(file: WeightFile, what: &str) -> Result<Self, SegError> {
         let config = file.config.clone();
+        let fast = FastNet::new(&config, &file.tensors, what)?;
         let vb = VarBuilder::from_tensors(file.tensors, DType::F32, &Device::Cpu);
         let model = DeepLabV3Plus::new(&config, vb).map_err(|e| SegError::BadWeights {
             what: what.to_string(),
             reason: e.to_string(),
         })?;
-        Ok(Self::from_model(model))
+        let mut seg = Self::from_model(model);
+        seg.fast = Some(fast);
+        seg.engine = Engine::Fast;
+        Ok(seg)
+    }
+
+    /// The same network computed by `engine`. [`Engine::Fast`] needs weights loaded from a
+    /// file ([`Segmenter::load`], [`Segmenter::from_bytes`]); a network in training has only
+    /// the reference.
+    pub fn with_engine(mut self, engine: Engine) -> Result<Self, SegError> {
+        if engine == Engine::Fast && self.fast.is_none() {
+            return Err(SegError::BadInput(
+                "the inference engine needs weights loaded from a file".into(),
+            ));
+        }
+        self.engine = engine;
+        Ok(self)
+    }
+
+    /// Which forward pass computes the scores.
+    pub fn engine(&self) -> Engine {
+        self.engine
+    }
+
+    /// The inference engine's network, if the weights came from a file.
+    pub fn fast_net(&self) -> Option<&FastNet> {
+        self.fast.as_ref()
     }
 
     /// Wraps an already built network (e.g. the one being trained), without a refiner.
     pub fn from_model(model: DeepLabV3Plus) -> Self {
         Self {
             model,
+            fast: None,
+            engine: Engine::Reference,
             upsampling: Upsampling::default(),
             network: None,
             refiner: None,
@@ -159,6 +218,32 @@ impl Segmenter {
         rgb: &[u8],
         depth: Option<&[f32]>,
     ) -> Result<Vec<u8>, SegError> {
+        self.predict_inner(width, height, rgb, depth, None)
+    }
+
+    /// [`Segmenter::predict_rgbd`] with the wall time of each stage: resizing and
+    /// normalising, the network (layer by layer with [`Engine::Fast`]), the upsampling, the
+    /// refiner.
+    pub fn profile(
+        &self,
+        width: usize,
+        height: usize,
+        rgb: &[u8],
+        depth: Option<&[f32]>,
+    ) -> Result<(Vec<u8>, PredictProfile), SegError> {
+        let mut p = PredictProfile::default();
+        let labels = self.predict_inner(width, height, rgb, depth, Some(&mut p))?;
+        Ok((labels, p))
+    }
+
+    fn predict_inner(
+        &self,
+        width: usize,
+        height: usize,
+        rgb: &[u8],
+        depth: Option<&[f32]>,
+        mut prof: Option<&mut PredictProfile>,
+    ) -> Result<Vec<u8>, SegError> {
         if width == 0 || height == 0 || rgb.len() != 3 * width * height {
             return Err(SegError::BadInput(format!(
                 "an RGB image of {width}×{height} needs {} bytes, got {}",
@@ -180,6 +265,7 @@ impl Segmenter {
                 "this segmentation network reads depth as well as colour; none was given".into(),
             ));
         }
+        let mut t = std::time::Instant::now();
         let src = Rgb {
             width,
             height,
@@ -188,7 +274,8 @@ impl Segmenter {
         if let (Some(refiner), Some(depth), Upsampling::JointBilateral { .. }) =
             (&self.refiner, depth, self.upsampling)
         {
-            let (mut labels, probs) = self.upsampled_probs(&src, depth)?;
+            let (mut labels, probs) =
+                self.upsampled_probs_inner(&src, depth, prof.as_deref_mut(), &mut t)?;
             let view = FrameView {
                 width,
                 height,
@@ -196,17 +283,25 @@ impl Segmenter {
                 depth,
                 probs: &probs,
             };
-            refiner.refine(&view, &mut labels)?;
+            let n = refiner.refine(&view, &mut labels)?;
+            if let Some(p) = prof {
+                p.mark(&mut t, "refiner", format!("{n} pixels"));
+            }
             return Ok(labels);
         }
-        let (data, w, h, classes) = self.cell_scores(&src, depth.filter(|_| self.needs_depth()))?;
+        let (data, w, h, classes) = self.cell_scores(
+            &src,
+            depth.filter(|_| self.needs_depth()),
+            prof.as_deref_mut(),
+            &mut t,
+        )?;
         let cells = CellScores {
             width: w,
             height: h,
             classes,
             data: &data,
         };
-        Ok(match self.upsampling {
+        let labels = match self.upsampling {
             Upsampling::Bilinear => bilinear_argmax(&cells, width, height),
             Upsampling::JointBilateral {
                 sigma_cells,
@@ -222,7 +317,11 @@ impl Segmenter {
                 };
                 joint_bilateral_argmax(&cells, &guide, sigma_cells, sigma_colour, sigma_depth)
             }
-        })
+        };
+        if let Some(p) = prof {
+            p.mark(&mut t, "upsampling", format!("{width}×{height}"));
+        }
+        Ok(labels)
     }
 
     /// The guided upsampling's labels and per-pixel class probabilities (`classes` per pixel,
@@ -233,6 +332,16 @@ impl Segmenter {
         &self,
         src: &Rgb,
         depth: &[f32],
+    ) -> Result<(Vec<u8>, Vec<u8>), SegError> {
+        self.upsampled_probs_inner(src, depth, None, &mut std::time::Instant::now())
+    }
+
+    fn upsampled_probs_inner(
+        &self,
+        src: &Rgb,
+        depth: &[f32],
+        mut prof: Option<&mut PredictProfile>,
+        t: &mut std::time::Instant,
     ) -> Result<(Vec<u8>, Vec<u8>), SegError> {
         let (width, height) = (src.width, src.height);
         if depth.len() != width * height || src.data.len() != 3 * width * height {
@@ -254,8 +363,12 @@ impl Segmenter {
                 "upsampled probabilities need the guided upsampling".into(),
             ));
         };
-        let (data, w, h, classes) =
-            self.cell_scores(src, Some(depth).filter(|_| self.needs_depth()))?;
+        let (data, w, h, classes) = self.cell_scores(
+            src,
+            Some(depth).filter(|_| self.needs_depth()),
+            prof.as_deref_mut(),
+            t,
+        )?;
         let cells = CellScores {
             width: w,
             height: h,
@@ -264,6 +377,9 @@ impl Segmenter {
         };
         let image_cells = resize_rgb_area(src, w, h);
         let depth_cells = resize_depth_area(depth, width, height, w, h);
+        if let Some(p) = prof.as_deref_mut() {
+            p.mark(t, "guide: colour and depth to cells", format!("{w}×{h}"));
+        }
         let guide = Guide {
             image: src,
             image_cells: &image_cells,
@@ -278,6 +394,9 @@ impl Segmenter {
             sigma_depth,
             Some(&mut probs),
         );
+        if let Some(p) = prof {
+            p.mark(t, "joint bilateral upsampling", format!("{width}×{height}"));
+        }
         Ok((labels, probs))
     }
 
@@ -287,16 +406,9 @@ impl Segmenter {
         &self,
         src: &Rgb,
         depth: Option<&[f32]>,
+        mut prof: Option<&mut PredictProfile>,
+        t: &mut std::time::Instant,
     ) -> Result<(Vec<f32>, usize, usize, usize), SegError> {
-        let logits = self.cell_logits(src, depth)?;
-        let (classes, h, w) = logits.dims3()?;
-        let data: Vec<f32> = logits.permute((1, 2, 0))?.flatten_all()?.to_vec1()?;
-        Ok((data, w, h, classes))
-    }
-
-    /// Cell logits (`classes × h × w` at the output stride) of an RGB image, computed at the
-    /// internal size.
-    fn cell_logits(&self, src: &Rgb, depth: Option<&[f32]>) -> Result<Tensor, SegError> {
         let cfg = self.config();
         let (iw, ih) = (cfg.input_width, cfg.input_height);
         let small = if (src.width, src.height) == (iw, ih) {
@@ -304,15 +416,76 @@ impl Segmenter {
         } else {
             resize_rgb_area(src, iw, ih)
         };
-        let xs = Tensor::from_vec(small.data, (1, ih, iw, 3), &Device::Cpu)?;
-        let xs = match depth {
-            None => DeepLabV3Plus::normalise(&xs)?,
-            Some(d) => {
-                let d = resize_depth_area(d, src.width, src.height, iw, ih);
-                DeepLabV3Plus::normalise_rgbd(&xs, &d)?
+        let small_depth = depth.map(|d| resize_depth_area(d, src.width, src.height, iw, ih));
+        if let Some(p) = prof.as_deref_mut() {
+            p.mark(t, "resize to the network's input", format!("{iw}×{ih}"));
+        }
+        if let (Engine::Fast, Some(fast)) = (self.engine, &self.fast) {
+            let xs = normalised_input(&small, small_depth.as_deref());
+            if let Some(p) = prof.as_deref_mut() {
+                p.mark(
+                    t,
+                    "normalise",
+                    format!("{}×{ih}×{iw}", cfg.input_channels()),
+                );
+                let ((logits, h, w), net) = fast.cell_logits_profiled(&xs, ih, iw)?;
+                for (stage, shape, d) in net.stages {
+                    p.stages.push((format!("net: {stage}"), shape, d));
+                }
+                *t = std::time::Instant::now();
+                let data = channel_last(&logits, cfg.classes, h * w);
+                p.mark(t, "scores channel-last", format!("{w}×{h}"));
+                return Ok((data, w, h, cfg.classes));
             }
+            let (logits, h, w) = fast.cell_logits(&xs, ih, iw)?;
+            return Ok((channel_last(&logits, cfg.classes, h * w), w, h, cfg.classes));
+        }
+        let xs = Tensor::from_vec(small.data, (1, ih, iw, 3), &Device::Cpu)?;
+        let xs = match &small_depth {
+            None => DeepLabV3Plus::normalise(&xs)?,
+            Some(d) => DeepLabV3Plus::normalise_rgbd(&xs, d)?,
         };
-        let logits = self.model.cell_logits(&xs, false)?;
-        Ok(logits.squeeze(0)?)
+        let logits = self.model.cell_logits(&xs, false)?.squeeze(0)?;
+        let (classes, h, w) = logits.dims3()?;
+        let data: Vec<f32> = logits.permute((1, 2, 0))?.flatten_all()?.to_vec1()?;
+        if let Some(p) = prof {
+            p.mark(
+                t,
+                "network (candle reference)",
+                format!("{classes}×{h}×{w}"),
+            );
+        }
+        Ok((data, w, h, classes))
     }
+}
+
+/// `classes × n` planes → `n × classes`.
+fn channel_last(planes: &[f32], classes: usize, n: usize) -> Vec<f32> {
+    let mut out = vec![0f32; classes * n];
+    for (c, plane) in planes.chunks_exact(n).enumerate() {
+        for (i, &v) in plane.iter().enumerate() {
+            out[i * classes + c] = v;
+        }
+    }
+    out
+}
+
+/// The network's input (`C × H × W`) from the resized colour image and depth, normalised as
+/// [`DeepLabV3Plus::normalise_rgbd`] does.
+fn normalised_input(small: &Rgb, depth: Option<&[f32]>) -> Vec<f32> {
+    let n = small.width * small.height;
+    let mut out = vec![0f32; (3 + usize::from(depth.is_some())) * n];
+    let (rgb, rest) = out.split_at_mut(3 * n);
+    for (c, plane) in rgb.chunks_exact_mut(n).enumerate() {
+        let (mean, std) = (crate::model::RGB_MEAN[c], crate::model::RGB_STD[c]);
+        for (v, px) in plane.iter_mut().zip(small.data.chunks_exact(3)) {
+            *v = (f32::from(px[c]) / 255.0 - mean) / std;
+        }
+    }
+    if let Some(d) = depth {
+        for (v, &d) in rest.iter_mut().zip(d) {
+            *v = crate::model::normalise_depth(d);
+        }
+    }
+    out
 }
