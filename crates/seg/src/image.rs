@@ -3,6 +3,7 @@
 //! is evade-camera's; this crate reads only these files, so that it needs nothing but `png`
 //! and `serde_json`), and the resampling between frame and network resolution.
 
+use rayon::prelude::*;
 use std::path::Path;
 
 use crate::SegError;
@@ -256,31 +257,34 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), SegError> {
 pub fn resize_rgb_area(src: &Rgb, width: usize, height: usize) -> Rgb {
     let xs = area_taps(src.width, width);
     let ys = area_taps(src.height, height);
-    // Horizontal pass into f32 rows, then vertical.
+    // Horizontal pass into f32 rows, then vertical; rows in parallel (each value is
+    // computed as by one thread).
     let mut tmp = vec![0f32; src.height * width * 3];
-    for y in 0..src.height {
-        let row = &src.data[y * src.width * 3..(y + 1) * src.width * 3];
-        for (ox, taps) in xs.iter().enumerate() {
-            let mut acc = [0f32; 3];
-            for &(ix, wgt) in taps {
-                for (a, &v) in acc.iter_mut().zip(&row[ix * 3..ix * 3 + 3]) {
-                    *a += wgt * f32::from(v);
+    tmp.par_chunks_exact_mut(width * 3)
+        .zip(src.data.par_chunks_exact(src.width * 3))
+        .for_each(|(dst, row)| {
+            for (ox, taps) in xs.iter().enumerate() {
+                let mut acc = [0f32; 3];
+                for &(ix, wgt) in taps {
+                    for (a, &v) in acc.iter_mut().zip(&row[ix * 3..ix * 3 + 3]) {
+                        *a += wgt * f32::from(v);
+                    }
                 }
+                dst[ox * 3..ox * 3 + 3].copy_from_slice(&acc);
             }
-            tmp[(y * width + ox) * 3..(y * width + ox) * 3 + 3].copy_from_slice(&acc);
-        }
-    }
+        });
     let mut data = vec![0u8; width * height * 3];
-    for (oy, taps) in ys.iter().enumerate() {
-        let out_row = &mut data[oy * width * 3..(oy + 1) * width * 3];
-        for (i, out) in out_row.iter_mut().enumerate() {
-            let v: f32 = taps
-                .iter()
-                .map(|&(iy, wgt)| wgt * tmp[iy * width * 3 + i])
-                .sum();
-            *out = v.round().clamp(0.0, 255.0) as u8;
-        }
-    }
+    data.par_chunks_exact_mut(width * 3)
+        .zip(&ys)
+        .for_each(|(out_row, taps)| {
+            for (i, out) in out_row.iter_mut().enumerate() {
+                let v: f32 = taps
+                    .iter()
+                    .map(|&(iy, wgt)| wgt * tmp[iy * width * 3 + i])
+                    .sum();
+                *out = v.round().clamp(0.0, 255.0) as u8;
+            }
+        });
     Rgb {
         width,
         height,
@@ -323,33 +327,38 @@ pub fn resize_depth_area(
     let xs = area_taps(src_width, width);
     let ys = area_taps(src_height, height);
     let valid = |d: f32| d > 0.0 && d.is_finite();
-    // Horizontal pass: weighted sums and weights of valid readings, then vertical.
+    // Horizontal pass: weighted sums and weights of valid readings, then vertical; rows
+    // in parallel.
     let mut sum = vec![0f32; src_height * width];
     let mut wsum = vec![0f32; src_height * width];
-    for y in 0..src_height {
-        let row = &src[y * src_width..(y + 1) * src_width];
-        for (ox, taps) in xs.iter().enumerate() {
-            for &(ix, wgt) in taps {
-                if valid(row[ix]) {
-                    sum[y * width + ox] += wgt * row[ix];
-                    wsum[y * width + ox] += wgt;
+    sum.par_chunks_exact_mut(width)
+        .zip(wsum.par_chunks_exact_mut(width))
+        .zip(src.par_chunks_exact(src_width))
+        .for_each(|((sum, wsum), row)| {
+            for (ox, taps) in xs.iter().enumerate() {
+                for &(ix, wgt) in taps {
+                    if valid(row[ix]) {
+                        sum[ox] += wgt * row[ix];
+                        wsum[ox] += wgt;
+                    }
                 }
             }
-        }
-    }
+        });
     let mut out = vec![0f32; width * height];
-    for (oy, taps) in ys.iter().enumerate() {
-        for ox in 0..width {
-            let (mut s, mut w) = (0f32, 0f32);
-            for &(iy, wgt) in taps {
-                s += wgt * sum[iy * width + ox];
-                w += wgt * wsum[iy * width + ox];
+    out.par_chunks_exact_mut(width)
+        .zip(&ys)
+        .for_each(|(out_row, taps)| {
+            for (ox, o) in out_row.iter_mut().enumerate() {
+                let (mut s, mut w) = (0f32, 0f32);
+                for &(iy, wgt) in taps {
+                    s += wgt * sum[iy * width + ox];
+                    w += wgt * wsum[iy * width + ox];
+                }
+                if w > 1e-6 {
+                    *o = s / w;
+                }
             }
-            if w > 1e-6 {
-                out[oy * width + ox] = s / w;
-            }
-        }
-    }
+        });
     out
 }
 

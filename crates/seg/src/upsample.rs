@@ -293,87 +293,150 @@ pub(crate) fn joint_bilateral(
         Some(p) => p.chunks_mut(width * k).map(Some).collect(),
         None => (0..height).map(|_| None).collect(),
     };
+    let pass = Pass {
+        guide,
+        guide_cells,
+        depth: guide_in.depth,
+        w,
+        h,
+        k,
+        probs: &probs,
+        best: &best,
+        uniform: &uniform,
+        xs: &xs,
+        ys: &ys,
+        range: &range,
+        depth_weight: &depth_weight,
+    };
     out.par_chunks_exact_mut(width)
         .zip(prob_rows)
         .enumerate()
         .for_each_init(
             || vec![0f32; k],
-            |acc, (y, (out_row, mut prob_row))| {
-                let (y_first, gy) = ys[y];
-                let row_in = &guide.data[y * width * 3..][..width * 3];
-                let depth_row = guide_in.depth.map(|(d, dc)| (&d[y * width..][..width], dc));
-                for (x, o) in out_row.iter_mut().enumerate() {
-                    let (x_first, gx) = xs[x];
-                    let centre = (y_first + BEFORE).clamp(0, h as isize - 1) as usize * w
-                        + (x_first + BEFORE).clamp(0, w as isize - 1) as usize;
-                    if let Some(c) = uniform[centre] {
-                        *o = c;
-                        continue;
-                    }
-                    let px = &row_in[x * 3..][..3];
-                    let pd = depth_row.map_or(0.0, |(d, _)| d[x]);
-                    acc.iter_mut().for_each(|a| *a = 0.0);
-                    for (tj, &wy) in gy.iter().enumerate() {
-                        if wy == 0.0 {
-                            continue;
-                        }
-                        let j = (y_first + tj as isize) as usize;
-                        for (ti, &wx) in gx.iter().enumerate() {
-                            if wx == 0.0 {
-                                continue;
-                            }
-                            let q = j * w + (x_first + ti as isize) as usize;
-                            let cq = &guide_cells.data[q * 3..][..3];
-                            let d2: u32 = (0..3)
-                                .map(|t| {
-                                    let d = i32::from(px[t]) - i32::from(cq[t]);
-                                    (d * d) as u32
-                                })
-                                .sum();
-                            let mut wgt = wy * wx * range[(d2 / RANGE_STEP) as usize];
-                            if let Some((_, dc)) = depth_row {
-                                let qd = dc[q];
-                                if pd > 0.0 && qd > 0.0 {
-                                    let mm = ((pd - qd).abs() * 1000.0) as usize;
-                                    wgt *= depth_weight.get(mm).copied().unwrap_or(0.0);
-                                }
-                            }
-                            for (a, &p) in acc.iter_mut().zip(&probs[q * k..][..k]) {
-                                *a += wgt * p;
-                            }
-                        }
-                    }
-                    // [`best_class`] written out: this runs once per pixel, and through the
-                    // helper it measured 1–3 ms slower per frame.
-                    let mut arg = (0usize, f32::NEG_INFINITY);
-                    for (c, &a) in acc.iter().enumerate() {
-                        if a > arg.1 {
-                            arg = (c, a);
-                        }
-                    }
-                    // All weights can underflow for a colour unlike every neighbour:
-                    // fall back to the centre cell's class.
-                    *o = if arg.1 > 0.0 {
-                        arg.0 as u8
-                    } else {
-                        best[centre]
-                    };
-                    if let Some(prob_row) = prob_row.as_deref_mut() {
-                        let p = &mut prob_row[x * k..][..k];
-                        let total: f32 = acc.iter().sum();
-                        let (from, scale) = if total > 0.0 {
-                            (&acc[..], 255.0 / total)
-                        } else {
-                            (&probs[centre * k..][..k], 255.0)
-                        };
-                        for (v, &a) in p.iter_mut().zip(from) {
-                            *v = (a * scale).round() as u8;
-                        }
-                    }
+            |acc, (y, (out_row, prob_row))| {
+                // The seed's eight classes get a fixed-size accumulator (one vector register
+                // per tap instead of a loop of unknown length); the arithmetic, and so the
+                // result, is the same as the general case.
+                if k == 8 {
+                    pass.row::<8>(y, out_row, prob_row, acc);
+                } else {
+                    pass.row::<0>(y, out_row, prob_row, acc);
                 }
             },
         );
     out
+}
+
+/// What every row of [`joint_bilateral`] reads.
+struct Pass<'a> {
+    guide: &'a Rgb,
+    guide_cells: &'a Rgb,
+    depth: Option<(&'a [f32], &'a [f32])>,
+    w: usize,
+    h: usize,
+    k: usize,
+    probs: &'a [f32],
+    best: &'a [u8],
+    uniform: &'a [Option<u8>],
+    xs: &'a [(isize, [f32; TAPS])],
+    ys: &'a [(isize, [f32; TAPS])],
+    range: &'a [f32],
+    depth_weight: &'a [f32],
+}
+
+impl Pass<'_> {
+    /// One output row; `K` is the number of classes when it is known at compile time, 0
+    /// otherwise.
+    #[inline(always)]
+    fn row<const K: usize>(
+        &self,
+        y: usize,
+        out_row: &mut [u8],
+        mut prob_row: Option<&mut [u8]>,
+        acc: &mut [f32],
+    ) {
+        let (w, h) = (self.w, self.h);
+        let k = if K > 0 { K } else { self.k };
+        let acc = &mut acc[..k];
+        let probs = self.probs;
+        let width = self.guide.width;
+        let (y_first, gy) = self.ys[y];
+        let row_in = &self.guide.data[y * width * 3..][..width * 3];
+        let depth_row = self.depth.map(|(d, dc)| (&d[y * width..][..width], dc));
+        for (x, o) in out_row.iter_mut().enumerate() {
+            let (x_first, gx) = self.xs[x];
+            let centre = (y_first + BEFORE).clamp(0, h as isize - 1) as usize * w
+                + (x_first + BEFORE).clamp(0, w as isize - 1) as usize;
+            if let Some(c) = self.uniform[centre] {
+                *o = c;
+                continue;
+            }
+            let px = &row_in[x * 3..][..3];
+            let pd = depth_row.map_or(0.0, |(d, _)| d[x]);
+            acc.iter_mut().for_each(|a| *a = 0.0);
+            for (tj, &wy) in gy.iter().enumerate() {
+                if wy == 0.0 {
+                    continue;
+                }
+                let j = (y_first + tj as isize) as usize;
+                for (ti, &wx) in gx.iter().enumerate() {
+                    if wx == 0.0 {
+                        continue;
+                    }
+                    let q = j * w + (x_first + ti as isize) as usize;
+                    let cq = &self.guide_cells.data[q * 3..][..3];
+                    let d2: u32 = (0..3)
+                        .map(|t| {
+                            let d = i32::from(px[t]) - i32::from(cq[t]);
+                            (d * d) as u32
+                        })
+                        .sum();
+                    let mut wgt = wy * wx * self.range[(d2 / RANGE_STEP) as usize];
+                    if let Some((_, dc)) = depth_row {
+                        let qd = dc[q];
+                        if pd > 0.0 && qd > 0.0 {
+                            let mm = ((pd - qd).abs() * 1000.0) as usize;
+                            wgt *= self.depth_weight.get(mm).copied().unwrap_or(0.0);
+                        }
+                    }
+                    // A zero weight adds exactly nothing (the probabilities are finite).
+                    if wgt == 0.0 {
+                        continue;
+                    }
+                    for (a, &p) in acc.iter_mut().zip(&probs[q * k..][..k]) {
+                        *a += wgt * p;
+                    }
+                }
+            }
+            // [`best_class`] written out: this runs once per pixel, and through the
+            // helper it measured 1–3 ms slower per frame.
+            let mut arg = (0usize, f32::NEG_INFINITY);
+            for (c, &a) in acc.iter().enumerate() {
+                if a > arg.1 {
+                    arg = (c, a);
+                }
+            }
+            // All weights can underflow for a colour unlike every neighbour:
+            // fall back to the centre cell's class.
+            *o = if arg.1 > 0.0 {
+                arg.0 as u8
+            } else {
+                self.best[centre]
+            };
+            if let Some(prob_row) = prob_row.as_deref_mut() {
+                let p = &mut prob_row[x * k..][..k];
+                let total: f32 = acc.iter().sum();
+                let (from, scale) = if total > 0.0 {
+                    (&acc[..], 255.0 / total)
+                } else {
+                    (&probs[centre * k..][..k], 255.0)
+                };
+                for (v, &a) in p.iter_mut().zip(from) {
+                    *v = (a * scale).round() as u8;
+                }
+            }
+        }
+    }
 }
 
 /// The index and value of the first largest of `scores` (`(0, −∞)` for none): the class a
