@@ -489,3 +489,64 @@ fn normalised_input(small: &Rgb, depth: Option<&[f32]>) -> Vec<f32> {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped network on the simulated test frame: the engine's cell scores are the
+    /// reference's within float tolerance, and the labels of the whole predict (upsampling,
+    /// refiner) the same but for pixels where two classes tie to rounding.
+    #[test]
+    fn engine_and_reference_agree_on_the_shipped_weights() {
+        let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/frame"));
+        let (img, depth) = crate::image::read_labelled_rgbd(dir).unwrap();
+        let fast = Segmenter::embedded().unwrap();
+        assert_eq!(fast.engine(), Engine::Fast);
+        let reference = fast.clone().with_engine(Engine::Reference).unwrap();
+        let mut t = std::time::Instant::now();
+        let (a, w, h, k) = fast
+            .cell_scores(&img.rgb, Some(&depth), None, &mut t)
+            .unwrap();
+        let (b, w2, h2, k2) = reference
+            .cell_scores(&img.rgb, Some(&depth), None, &mut t)
+            .unwrap();
+        assert_eq!((w, h, k), (w2, h2, k2));
+        let scale = b.iter().fold(0f32, |m, v| m.max(v.abs()));
+        let worst = a
+            .iter()
+            .zip(&b)
+            .fold(0f32, |m, (x, y)| m.max((x - y).abs()));
+        assert!(
+            worst <= 1e-4 * (1.0 + scale),
+            "logits differ by {worst} (scale {scale})"
+        );
+        let (rgb, (width, height)) = (&img.rgb.data, (img.rgb.width, img.rgb.height));
+        let la = fast.predict_rgbd(width, height, rgb, Some(&depth)).unwrap();
+        let lb = reference
+            .predict_rgbd(width, height, rgb, Some(&depth))
+            .unwrap();
+        let differ = la.iter().zip(&lb).filter(|(x, y)| x != y).count();
+        assert!(
+            differ * 10_000 <= la.len(),
+            "{differ} of {} labels differ",
+            la.len()
+        );
+    }
+
+    #[test]
+    fn a_network_in_training_has_only_the_reference() {
+        let (_, vb) = crate::init::SeededVars::new(1).builder();
+        let cfg = ModelConfig {
+            input_width: 32,
+            input_height: 32,
+            ..ModelConfig::shipped()
+        };
+        let seg = Segmenter::from_model(DeepLabV3Plus::new(&cfg, vb).unwrap());
+        assert_eq!(seg.engine(), Engine::Reference);
+        assert!(matches!(
+            seg.with_engine(Engine::Fast),
+            Err(SegError::BadInput(_))
+        ));
+    }
+}

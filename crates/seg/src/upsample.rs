@@ -212,6 +212,19 @@ pub(crate) fn joint_bilateral(
     sigma_depth: f32,
     probs_out: Option<&mut [u8]>,
 ) -> Vec<u8> {
+    let sigmas = (sigma_cells, sigma_colour, sigma_depth);
+    joint_bilateral_on(cells, guide_in, sigmas, probs_out, false)
+}
+
+/// [`joint_bilateral`]; `portable` keeps to the general loop (no AVX2, no eight-class
+/// accumulator): what the specialised ones must equal bit for bit.
+fn joint_bilateral_on(
+    cells: &CellScores,
+    guide_in: &Guide,
+    (sigma_cells, sigma_colour, sigma_depth): (f32, f32, f32),
+    probs_out: Option<&mut [u8]>,
+    portable: bool,
+) -> Vec<u8> {
     let (guide, guide_cells) = (guide_in.image, guide_in.image_cells);
     // Depth weights by |Δd| in millimetres, 0 beyond the table.
     let depth_weight: Vec<f32> = {
@@ -308,6 +321,8 @@ pub(crate) fn joint_bilateral(
         range: &range,
         depth_weight: &depth_weight,
     };
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = !portable && std::arch::is_x86_feature_detected!("avx2");
     out.par_chunks_exact_mut(width)
         .zip(prob_rows)
         .enumerate()
@@ -317,7 +332,13 @@ pub(crate) fn joint_bilateral(
                 // The seed's eight classes get a fixed-size accumulator (one vector register
                 // per tap instead of a loop of unknown length); the arithmetic, and so the
                 // result, is the same as the general case.
-                if k == 8 {
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the CPU has AVX2 (checked above).
+                    unsafe { pass.row_avx2(y, out_row, prob_row, acc) };
+                    return;
+                }
+                if k == 8 && !portable {
                     pass.row::<8>(y, out_row, prob_row, acc);
                 } else {
                     pass.row::<0>(y, out_row, prob_row, acc);
@@ -345,6 +366,29 @@ struct Pass<'a> {
 }
 
 impl Pass<'_> {
+    /// [`Pass::row`] compiled for AVX2 (an eight-class accumulator is one register; the
+    /// rounding of the probabilities an instruction instead of a call). No fused
+    /// multiply-add is enabled, so the arithmetic is the portable path's, operation for
+    /// operation.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn row_avx2(
+        &self,
+        y: usize,
+        out_row: &mut [u8],
+        prob_row: Option<&mut [u8]>,
+        acc: &mut [f32],
+    ) {
+        if self.k == 8 {
+            self.row::<8>(y, out_row, prob_row, acc);
+        } else {
+            self.row::<0>(y, out_row, prob_row, acc);
+        }
+    }
+
     /// One output row; `K` is the number of classes when it is known at compile time, 0
     /// otherwise.
     #[inline(always)]
@@ -455,6 +499,64 @@ pub(crate) fn best_class(scores: impl IntoIterator<Item = f32>) -> (usize, f32) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The law: the specialised pixel loops (AVX2, eight classes) give the portable loop's
+    /// labels and probabilities exactly, on random cells, colours and depths (holes too).
+    #[test]
+    fn specialised_loops_equal_the_portable_one() {
+        let mut seed = 0x2545_f491u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for k in [8usize, 5] {
+            let (w, h, width, height) = (17, 11, 131, 83);
+            let data: Vec<f32> = (0..w * h * k)
+                .map(|_| (next() % 1000) as f32 / 100.0 - 5.0)
+                .collect();
+            let cells = CellScores {
+                width: w,
+                height: h,
+                classes: k,
+                data: &data,
+            };
+            let img = rgb(width, height, |x, y| {
+                let base = if (x / 9 + y / 7) % 3 == 0 { 40 } else { 200 };
+                let n = ((x * 7919 + y * 104_729 + k) % 24) as u8;
+                [base + n, base / 2 + n, 255 - base - n]
+            });
+            let depth: Vec<f32> = (0..width * height)
+                .map(|i| {
+                    let r = next() % 50;
+                    if r == 0 {
+                        0.0
+                    } else {
+                        1.0 + (i % width) as f32 / 100.0 + r as f32 / 500.0
+                    }
+                })
+                .collect();
+            let img_cells = crate::image::resize_rgb_area(&img, w, h);
+            let depth_cells = crate::image::resize_depth_area(&depth, width, height, w, h);
+            let guide = Guide {
+                image: &img,
+                image_cells: &img_cells,
+                depth: Some((&depth, &depth_cells)),
+            };
+            let sigmas = (3.0, 8.0, 0.1);
+            let mut pa = vec![0u8; width * height * k];
+            let mut pb = vec![0u8; width * height * k];
+            let a = joint_bilateral_on(&cells, &guide, sigmas, Some(&mut pa), false);
+            let b = joint_bilateral_on(&cells, &guide, sigmas, Some(&mut pb), true);
+            assert_eq!(a, b, "{k} classes: labels");
+            assert_eq!(pa, pb, "{k} classes: probabilities");
+            assert!(
+                pa.iter().any(|&p| p > 0 && p < 255),
+                "no boundary pixel exercised"
+            );
+        }
+    }
 
     fn rgb(width: usize, height: usize, f: impl Fn(usize, usize) -> [u8; 3]) -> Rgb {
         Rgb {

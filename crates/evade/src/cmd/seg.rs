@@ -15,7 +15,7 @@ use evade_seg::model::ModelConfig;
 use evade_seg::refine::{self, RefineTrainOptions, Refiner, RefinerConfig};
 use evade_seg::size::SizeCheck;
 use evade_seg::train::{self, ClassWeighting, Split, TrainOptions, TrainRun};
-use evade_seg::{Segmenter, Upsampling};
+use evade_seg::{Engine, Segmenter, Upsampling};
 use evade_vision::PerceptionConfig;
 
 /// The segmentation subcommands.
@@ -207,25 +207,44 @@ pub struct SegmenterArgs {
     /// length of its `camera.json`).
     #[arg(long)]
     pub no_size_check: bool,
+    /// The network's forward pass: `fast`, the inference engine (evade_seg::fast), or
+    /// `reference`, candle's (the training code's; slower, for comparing the two).
+    #[arg(long, value_enum, default_value_t = EngineArg::Fast)]
+    pub engine: EngineArg,
+}
+
+/// `--engine`.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EngineArg {
+    /// evade_seg::fast.
+    Fast,
+    /// candle's forward pass.
+    Reference,
 }
 
 impl SegmenterArgs {
-    /// The network of `--weights` with the refiner of `--refiner`.
+    /// The network of `--weights` with the refiner of `--refiner`, on `--engine`.
     pub fn segmenter(&self) -> Result<Segmenter> {
-        if self.weights.is_none() && self.refiner.is_none() {
-            return Segmenter::embedded().context("the shipped weights");
-        }
-        let network = network(&self.weights)?;
-        match self.refiner.as_deref() {
-            None | Some("none") => Ok(network),
-            Some(path) => {
-                let r = Refiner::load(std::path::Path::new(path))
-                    .with_context(|| format!("--refiner {path}"))?;
-                network
-                    .with_refiner(Some(r))
-                    .with_context(|| format!("--refiner {path}"))
+        let engine = match self.engine {
+            EngineArg::Fast => Engine::Fast,
+            EngineArg::Reference => Engine::Reference,
+        };
+        let seg = if self.weights.is_none() && self.refiner.is_none() {
+            Segmenter::embedded().context("the shipped weights")?
+        } else {
+            let network = network(&self.weights)?;
+            match self.refiner.as_deref() {
+                None | Some("none") => network,
+                Some(path) => {
+                    let r = Refiner::load(std::path::Path::new(path))
+                        .with_context(|| format!("--refiner {path}"))?;
+                    network
+                        .with_refiner(Some(r))
+                        .with_context(|| format!("--refiner {path}"))?
+                }
             }
-        }
+        };
+        seg.with_engine(engine).context("--engine")
     }
 
     /// The size check of the default known objects, unless `--no-size-check`.
