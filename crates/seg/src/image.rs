@@ -274,17 +274,22 @@ pub fn resize_rgb_area(src: &Rgb, width: usize, height: usize) -> Rgb {
             }
         });
     let mut data = vec![0u8; width * height * 3];
-    data.par_chunks_exact_mut(width * 3)
-        .zip(&ys)
-        .for_each(|(out_row, taps)| {
-            for (i, out) in out_row.iter_mut().enumerate() {
-                let v: f32 = taps
-                    .iter()
-                    .map(|&(iy, wgt)| wgt * tmp[iy * width * 3 + i])
-                    .sum();
+    data.par_chunks_exact_mut(width * 3).zip(&ys).for_each_init(
+        || vec![0f32; width * 3],
+        |acc, (out_row, taps)| {
+            // Tap by tap over the whole row (vectorised); each value still sums its
+            // taps in order.
+            acc.fill(0.0);
+            for &(iy, wgt) in taps {
+                for (a, &v) in acc.iter_mut().zip(&tmp[iy * width * 3..][..width * 3]) {
+                    *a += wgt * v;
+                }
+            }
+            for (out, &v) in out_row.iter_mut().zip(acc.iter()) {
                 *out = v.round().clamp(0.0, 255.0) as u8;
             }
-        });
+        },
+    );
     Rgb {
         width,
         height,
@@ -345,20 +350,27 @@ pub fn resize_depth_area(
             }
         });
     let mut out = vec![0f32; width * height];
-    out.par_chunks_exact_mut(width)
-        .zip(&ys)
-        .for_each(|(out_row, taps)| {
-            for (ox, o) in out_row.iter_mut().enumerate() {
-                let (mut s, mut w) = (0f32, 0f32);
-                for &(iy, wgt) in taps {
-                    s += wgt * sum[iy * width + ox];
-                    w += wgt * wsum[iy * width + ox];
+    out.par_chunks_exact_mut(width).zip(&ys).for_each_init(
+        || (vec![0f32; width], vec![0f32; width]),
+        |(s, w), (out_row, taps)| {
+            // Tap by tap over the whole row (vectorised); each value still sums its
+            // taps in order.
+            s.fill(0.0);
+            w.fill(0.0);
+            for &(iy, wgt) in taps {
+                let (sr, wr) = (&sum[iy * width..][..width], &wsum[iy * width..][..width]);
+                for (((s, w), &a), &b) in s.iter_mut().zip(w.iter_mut()).zip(sr).zip(wr) {
+                    *s += wgt * a;
+                    *w += wgt * b;
                 }
+            }
+            for ((o, &s), &w) in out_row.iter_mut().zip(s.iter()).zip(w.iter()) {
                 if w > 1e-6 {
                     *o = s / w;
                 }
             }
-        });
+        },
+    );
     out
 }
 
@@ -385,6 +397,107 @@ pub fn resize_labels_nearest(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The resizes as first written (value by value, one thread): the parallel, row-wise
+    /// ones must give the same bits.
+    fn rgb_area_one_by_one(src: &Rgb, width: usize, height: usize) -> Vec<u8> {
+        let (xs, ys) = (area_taps(src.width, width), area_taps(src.height, height));
+        let mut tmp = vec![0f32; src.height * width * 3];
+        for y in 0..src.height {
+            let row = &src.data[y * src.width * 3..(y + 1) * src.width * 3];
+            for (ox, taps) in xs.iter().enumerate() {
+                for c in 0..3 {
+                    let mut a = 0f32;
+                    for &(ix, wgt) in taps {
+                        a += wgt * f32::from(row[ix * 3 + c]);
+                    }
+                    tmp[(y * width + ox) * 3 + c] = a;
+                }
+            }
+        }
+        let mut out = vec![0u8; width * height * 3];
+        for (oy, taps) in ys.iter().enumerate() {
+            for i in 0..width * 3 {
+                let v: f32 = taps
+                    .iter()
+                    .map(|&(iy, wgt)| wgt * tmp[iy * width * 3 + i])
+                    .sum();
+                out[oy * width * 3 + i] = v.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        out
+    }
+
+    fn depth_area_one_by_one(src: &[f32], sw: usize, sh: usize, w: usize, h: usize) -> Vec<f32> {
+        let (xs, ys) = (area_taps(sw, w), area_taps(sh, h));
+        let (mut sum, mut wsum) = (vec![0f32; sh * w], vec![0f32; sh * w]);
+        for y in 0..sh {
+            for (ox, taps) in xs.iter().enumerate() {
+                for &(ix, wgt) in taps {
+                    let d = src[y * sw + ix];
+                    if d > 0.0 && d.is_finite() {
+                        sum[y * w + ox] += wgt * d;
+                        wsum[y * w + ox] += wgt;
+                    }
+                }
+            }
+        }
+        let mut out = vec![0f32; w * h];
+        for (oy, taps) in ys.iter().enumerate() {
+            for ox in 0..w {
+                let (mut s, mut t) = (0f32, 0f32);
+                for &(iy, wgt) in taps {
+                    s += wgt * sum[iy * w + ox];
+                    t += wgt * wsum[iy * w + ox];
+                }
+                if t > 1e-6 {
+                    out[oy * w + ox] = s / t;
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn parallel_resizes_equal_the_value_by_value_ones() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move |n: u64| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state % n
+        };
+        for _ in 0..25 {
+            let (sw, sh) = (1 + next(200) as usize, 1 + next(120) as usize);
+            let (w, h) = (
+                1 + next(sw as u64 + 40) as usize,
+                1 + next(sh as u64 + 20) as usize,
+            );
+            let src = Rgb {
+                width: sw,
+                height: sh,
+                data: (0..sw * sh * 3).map(|_| next(256) as u8).collect(),
+            };
+            assert_eq!(
+                resize_rgb_area(&src, w, h).data,
+                rgb_area_one_by_one(&src, w, h),
+                "{sw}×{sh} → {w}×{h}"
+            );
+            let depth: Vec<f32> = (0..sw * sh)
+                .map(|_| match next(10) {
+                    0 => 0.0,
+                    1 => f32::NAN,
+                    _ => 0.5 + next(3000) as f32 / 1000.0,
+                })
+                .collect();
+            let a = resize_depth_area(&depth, sw, sh, w, h);
+            let b = depth_area_one_by_one(&depth, sw, sh, w, h);
+            assert!(
+                a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "depth {sw}×{sh} → {w}×{h}"
+            );
+        }
+    }
 
     #[test]
     fn area_resize_of_a_constant_is_the_constant_and_integer_factor_averages() {
