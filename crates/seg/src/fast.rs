@@ -462,6 +462,9 @@ impl Profile {
     }
 }
 
+/// Class logits `classes × h × w` (planes) with `h` and `w`.
+pub type CellLogits = (Vec<f32>, usize, usize);
+
 /// [`crate::model::DeepLabV3Plus`] for inference (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct FastNet {
@@ -648,7 +651,7 @@ impl FastNet {
         xs: &[f32],
         h: usize,
         w: usize,
-    ) -> Result<(Vec<f32>, usize, usize), SegError> {
+    ) -> Result<CellLogits, SegError> {
         self.forward(xs, h, w, &mut Profile::default(), false)
     }
 
@@ -658,7 +661,7 @@ impl FastNet {
         xs: &[f32],
         h: usize,
         w: usize,
-    ) -> Result<((Vec<f32>, usize, usize), Profile), SegError> {
+    ) -> Result<(CellLogits, Profile), SegError> {
         let mut p = Profile::default();
         let out = self.forward(xs, h, w, &mut p, true)?;
         Ok((out, p))
@@ -671,7 +674,7 @@ impl FastNet {
         w: usize,
         prof: &mut Profile,
         on: bool,
-    ) -> Result<(Vec<f32>, usize, usize), SegError> {
+    ) -> Result<CellLogits, SegError> {
         let c_in = self.config.input_channels();
         if xs.len() != c_in * h * w || h < 2 || w < 2 {
             return Err(SegError::BadInput(format!(
@@ -721,10 +724,10 @@ impl FastNet {
                     prof.conv(on, format!("{name}.downsample"), d, hw);
                 }
                 let (y, yhw) = run(&b.conv1, &x, hw, Epilogue::RELU, &mut scratch);
-                let shortcut = match &b.downsample {
-                    Some(d) => Some(run(d, &x, hw, Epilogue::LINEAR, &mut scratch).0),
-                    None => None,
-                };
+                let shortcut = b
+                    .downsample
+                    .as_ref()
+                    .map(|d| run(d, &x, hw, Epilogue::LINEAR, &mut scratch).0);
                 let residual = shortcut.as_deref().unwrap_or(&x);
                 let e = Epilogue {
                     residual: Some(residual),

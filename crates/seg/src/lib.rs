@@ -30,8 +30,8 @@
 //! table 7).
 //!
 //! The key design decision is size: a full-width DeepLab v3+ at 960×540 costs tens of GFLOPs
-//! per frame, far beyond the 250 ms budget on two cores. The network runs at a width multiplier
-//! of 0.25 on a 448×256 internal image (height a multiple of 16; frames are area-resized down),
+//! per frame, far beyond a 250 ms budget on two cores (issue 20's target is 120 ms). The
+//! network runs at a width multiplier of 0.25 on a 448×256 internal image (height a multiple of 16; frames are area-resized down),
 //! and the stride-4 scores are brought straight to the frame's size by colour- and
 //! depth-guided joint bilateral upsampling ([`upsample`]: the full-resolution image decides
 //! where a boundary runs between two cells, which a quarter-resolution network cannot), and
@@ -43,10 +43,20 @@
 //! probabilities by a 20 kB perceptron trained on the network's own held-out errors.
 //!
 //! Why hand-written rather than a crate: there is no DeepLab in candle-transformers, and the
-//! network is ~300 lines. Convolutions go through
+//! network is ~300 lines. In training, convolutions go through
 //! [`conv`] (im2col + one matrix product, hand-written col2im backward) because candle's own
 //! CPU convolution backward made a training step 2.7× slower and mis-sizes gradients when
 //! height and width differ in parity.
+//!
+//! Inference does not go through candle at all: [`fast::FastNet`] is the same network
+//! (weights converted to `f32` and BatchNorm folded once, at load) run on plain buffers, each
+//! convolution cut into column tiles whose im2col feeds one `gemm` call (the `gemm` crate
+//! candle uses, AVX2/FMA kernels chosen at run time) with bias, residual and ReLU fused and
+//! concatenations written in place — 2.5–3× faster than candle's forward pass on two cores.
+//! [`Segmenter`] uses it for every network loaded from a file; [`Engine::Reference`] keeps
+//! candle's pass, which the engine is tested against (random networks, shapes and
+//! geometries) and which a network in training uses. [`Segmenter::profile`] times every
+//! stage; `cargo bench -p evade-seg` prints that profile for both engines.
 //!
 //! Training runs from scratch (no ImageNet weights can be downloaded). BatchNorm uses batch
 //! statistics while training, running averages in evaluation, and is folded into the
