@@ -646,12 +646,7 @@ impl FastNet {
 
     /// Class logits at the output stride (`classes × h × w`, with `h`, `w`) of a normalised
     /// input (`C × H × W`, as [`crate::model::DeepLabV3Plus::normalise_rgbd`] makes it).
-    pub fn cell_logits(
-        &self,
-        xs: &[f32],
-        h: usize,
-        w: usize,
-    ) -> Result<CellLogits, SegError> {
+    pub fn cell_logits(&self, xs: &[f32], h: usize, w: usize) -> Result<CellLogits, SegError> {
         self.forward(xs, h, w, &mut Profile::default(), false)
     }
 
