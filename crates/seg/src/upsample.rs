@@ -212,6 +212,19 @@ pub(crate) fn joint_bilateral(
     sigma_depth: f32,
     probs_out: Option<&mut [u8]>,
 ) -> Vec<u8> {
+    let sigmas = (sigma_cells, sigma_colour, sigma_depth);
+    joint_bilateral_on(cells, guide_in, sigmas, probs_out, false)
+}
+
+/// [`joint_bilateral`]; `portable` keeps to the general loop (no AVX2, no eight-class
+/// accumulator): what the specialised ones must equal bit for bit.
+fn joint_bilateral_on(
+    cells: &CellScores,
+    guide_in: &Guide,
+    (sigma_cells, sigma_colour, sigma_depth): (f32, f32, f32),
+    probs_out: Option<&mut [u8]>,
+    portable: bool,
+) -> Vec<u8> {
     let (guide, guide_cells) = (guide_in.image, guide_in.image_cells);
     // Depth weights by |Δd| in millimetres, 0 beyond the table.
     let depth_weight: Vec<f32> = {
@@ -293,87 +306,181 @@ pub(crate) fn joint_bilateral(
         Some(p) => p.chunks_mut(width * k).map(Some).collect(),
         None => (0..height).map(|_| None).collect(),
     };
+    let pass = Pass {
+        guide,
+        guide_cells,
+        depth: guide_in.depth,
+        w,
+        h,
+        k,
+        probs: &probs,
+        best: &best,
+        uniform: &uniform,
+        xs: &xs,
+        ys: &ys,
+        range: &range,
+        depth_weight: &depth_weight,
+    };
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = !portable && std::arch::is_x86_feature_detected!("avx2");
     out.par_chunks_exact_mut(width)
         .zip(prob_rows)
         .enumerate()
         .for_each_init(
             || vec![0f32; k],
-            |acc, (y, (out_row, mut prob_row))| {
-                let (y_first, gy) = ys[y];
-                let row_in = &guide.data[y * width * 3..][..width * 3];
-                let depth_row = guide_in.depth.map(|(d, dc)| (&d[y * width..][..width], dc));
-                for (x, o) in out_row.iter_mut().enumerate() {
-                    let (x_first, gx) = xs[x];
-                    let centre = (y_first + BEFORE).clamp(0, h as isize - 1) as usize * w
-                        + (x_first + BEFORE).clamp(0, w as isize - 1) as usize;
-                    if let Some(c) = uniform[centre] {
-                        *o = c;
-                        continue;
-                    }
-                    let px = &row_in[x * 3..][..3];
-                    let pd = depth_row.map_or(0.0, |(d, _)| d[x]);
-                    acc.iter_mut().for_each(|a| *a = 0.0);
-                    for (tj, &wy) in gy.iter().enumerate() {
-                        if wy == 0.0 {
-                            continue;
-                        }
-                        let j = (y_first + tj as isize) as usize;
-                        for (ti, &wx) in gx.iter().enumerate() {
-                            if wx == 0.0 {
-                                continue;
-                            }
-                            let q = j * w + (x_first + ti as isize) as usize;
-                            let cq = &guide_cells.data[q * 3..][..3];
-                            let d2: u32 = (0..3)
-                                .map(|t| {
-                                    let d = i32::from(px[t]) - i32::from(cq[t]);
-                                    (d * d) as u32
-                                })
-                                .sum();
-                            let mut wgt = wy * wx * range[(d2 / RANGE_STEP) as usize];
-                            if let Some((_, dc)) = depth_row {
-                                let qd = dc[q];
-                                if pd > 0.0 && qd > 0.0 {
-                                    let mm = ((pd - qd).abs() * 1000.0) as usize;
-                                    wgt *= depth_weight.get(mm).copied().unwrap_or(0.0);
-                                }
-                            }
-                            for (a, &p) in acc.iter_mut().zip(&probs[q * k..][..k]) {
-                                *a += wgt * p;
-                            }
-                        }
-                    }
-                    // [`best_class`] written out: this runs once per pixel, and through the
-                    // helper it measured 1–3 ms slower per frame.
-                    let mut arg = (0usize, f32::NEG_INFINITY);
-                    for (c, &a) in acc.iter().enumerate() {
-                        if a > arg.1 {
-                            arg = (c, a);
-                        }
-                    }
-                    // All weights can underflow for a colour unlike every neighbour:
-                    // fall back to the centre cell's class.
-                    *o = if arg.1 > 0.0 {
-                        arg.0 as u8
-                    } else {
-                        best[centre]
-                    };
-                    if let Some(prob_row) = prob_row.as_deref_mut() {
-                        let p = &mut prob_row[x * k..][..k];
-                        let total: f32 = acc.iter().sum();
-                        let (from, scale) = if total > 0.0 {
-                            (&acc[..], 255.0 / total)
-                        } else {
-                            (&probs[centre * k..][..k], 255.0)
-                        };
-                        for (v, &a) in p.iter_mut().zip(from) {
-                            *v = (a * scale).round() as u8;
-                        }
-                    }
+            |acc, (y, (out_row, prob_row))| {
+                // The seed's eight classes get a fixed-size accumulator (one vector register
+                // per tap instead of a loop of unknown length); the arithmetic, and so the
+                // result, is the same as the general case.
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the CPU has AVX2 (checked above).
+                    unsafe { pass.row_avx2(y, out_row, prob_row, acc) };
+                    return;
+                }
+                if k == 8 && !portable {
+                    pass.row::<8>(y, out_row, prob_row, acc);
+                } else {
+                    pass.row::<0>(y, out_row, prob_row, acc);
                 }
             },
         );
     out
+}
+
+/// What every row of [`joint_bilateral`] reads.
+struct Pass<'a> {
+    guide: &'a Rgb,
+    guide_cells: &'a Rgb,
+    depth: Option<(&'a [f32], &'a [f32])>,
+    w: usize,
+    h: usize,
+    k: usize,
+    probs: &'a [f32],
+    best: &'a [u8],
+    uniform: &'a [Option<u8>],
+    xs: &'a [(isize, [f32; TAPS])],
+    ys: &'a [(isize, [f32; TAPS])],
+    range: &'a [f32],
+    depth_weight: &'a [f32],
+}
+
+impl Pass<'_> {
+    /// [`Pass::row`] compiled for AVX2 (an eight-class accumulator is one register; the
+    /// rounding of the probabilities an instruction instead of a call). No fused
+    /// multiply-add is enabled, so the arithmetic is the portable path's, operation for
+    /// operation.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn row_avx2(
+        &self,
+        y: usize,
+        out_row: &mut [u8],
+        prob_row: Option<&mut [u8]>,
+        acc: &mut [f32],
+    ) {
+        if self.k == 8 {
+            self.row::<8>(y, out_row, prob_row, acc);
+        } else {
+            self.row::<0>(y, out_row, prob_row, acc);
+        }
+    }
+
+    /// One output row; `K` is the number of classes when it is known at compile time, 0
+    /// otherwise.
+    #[inline(always)]
+    fn row<const K: usize>(
+        &self,
+        y: usize,
+        out_row: &mut [u8],
+        mut prob_row: Option<&mut [u8]>,
+        acc: &mut [f32],
+    ) {
+        let (w, h) = (self.w, self.h);
+        let k = if K > 0 { K } else { self.k };
+        let acc = &mut acc[..k];
+        let probs = self.probs;
+        let width = self.guide.width;
+        let (y_first, gy) = self.ys[y];
+        let row_in = &self.guide.data[y * width * 3..][..width * 3];
+        let depth_row = self.depth.map(|(d, dc)| (&d[y * width..][..width], dc));
+        for (x, o) in out_row.iter_mut().enumerate() {
+            let (x_first, gx) = self.xs[x];
+            let centre = (y_first + BEFORE).clamp(0, h as isize - 1) as usize * w
+                + (x_first + BEFORE).clamp(0, w as isize - 1) as usize;
+            if let Some(c) = self.uniform[centre] {
+                *o = c;
+                continue;
+            }
+            let px = &row_in[x * 3..][..3];
+            let pd = depth_row.map_or(0.0, |(d, _)| d[x]);
+            acc.iter_mut().for_each(|a| *a = 0.0);
+            for (tj, &wy) in gy.iter().enumerate() {
+                if wy == 0.0 {
+                    continue;
+                }
+                let j = (y_first + tj as isize) as usize;
+                for (ti, &wx) in gx.iter().enumerate() {
+                    if wx == 0.0 {
+                        continue;
+                    }
+                    let q = j * w + (x_first + ti as isize) as usize;
+                    let cq = &self.guide_cells.data[q * 3..][..3];
+                    let d2: u32 = (0..3)
+                        .map(|t| {
+                            let d = i32::from(px[t]) - i32::from(cq[t]);
+                            (d * d) as u32
+                        })
+                        .sum();
+                    let mut wgt = wy * wx * self.range[(d2 / RANGE_STEP) as usize];
+                    if let Some((_, dc)) = depth_row {
+                        let qd = dc[q];
+                        if pd > 0.0 && qd > 0.0 {
+                            let mm = ((pd - qd).abs() * 1000.0) as usize;
+                            wgt *= self.depth_weight.get(mm).copied().unwrap_or(0.0);
+                        }
+                    }
+                    // A zero weight adds exactly nothing (the probabilities are finite).
+                    if wgt == 0.0 {
+                        continue;
+                    }
+                    for (a, &p) in acc.iter_mut().zip(&probs[q * k..][..k]) {
+                        *a += wgt * p;
+                    }
+                }
+            }
+            // [`best_class`] written out: this runs once per pixel, and through the
+            // helper it measured 1–3 ms slower per frame.
+            let mut arg = (0usize, f32::NEG_INFINITY);
+            for (c, &a) in acc.iter().enumerate() {
+                if a > arg.1 {
+                    arg = (c, a);
+                }
+            }
+            // All weights can underflow for a colour unlike every neighbour:
+            // fall back to the centre cell's class.
+            *o = if arg.1 > 0.0 {
+                arg.0 as u8
+            } else {
+                self.best[centre]
+            };
+            if let Some(prob_row) = prob_row.as_deref_mut() {
+                let p = &mut prob_row[x * k..][..k];
+                let total: f32 = acc.iter().sum();
+                let (from, scale) = if total > 0.0 {
+                    (&acc[..], 255.0 / total)
+                } else {
+                    (&probs[centre * k..][..k], 255.0)
+                };
+                for (v, &a) in p.iter_mut().zip(from) {
+                    *v = (a * scale).round() as u8;
+                }
+            }
+        }
+    }
 }
 
 /// The index and value of the first largest of `scores` (`(0, −∞)` for none): the class a
@@ -392,6 +499,64 @@ pub(crate) fn best_class(scores: impl IntoIterator<Item = f32>) -> (usize, f32) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The law: the specialised pixel loops (AVX2, eight classes) give the portable loop's
+    /// labels and probabilities exactly, on random cells, colours and depths (holes too).
+    #[test]
+    fn specialised_loops_equal_the_portable_one() {
+        let mut seed = 0x2545_f491u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for k in [8usize, 5] {
+            let (w, h, width, height) = (17, 11, 131, 83);
+            let data: Vec<f32> = (0..w * h * k)
+                .map(|_| (next() % 1000) as f32 / 100.0 - 5.0)
+                .collect();
+            let cells = CellScores {
+                width: w,
+                height: h,
+                classes: k,
+                data: &data,
+            };
+            let img = rgb(width, height, |x, y| {
+                let base = if (x / 9 + y / 7) % 3 == 0 { 40 } else { 200 };
+                let n = ((x * 7919 + y * 104_729 + k) % 24) as u8;
+                [base + n, base / 2 + n, 255 - base - n]
+            });
+            let depth: Vec<f32> = (0..width * height)
+                .map(|i| {
+                    let r = next() % 50;
+                    if r == 0 {
+                        0.0
+                    } else {
+                        1.0 + (i % width) as f32 / 100.0 + r as f32 / 500.0
+                    }
+                })
+                .collect();
+            let img_cells = crate::image::resize_rgb_area(&img, w, h);
+            let depth_cells = crate::image::resize_depth_area(&depth, width, height, w, h);
+            let guide = Guide {
+                image: &img,
+                image_cells: &img_cells,
+                depth: Some((&depth, &depth_cells)),
+            };
+            let sigmas = (3.0, 8.0, 0.1);
+            let mut pa = vec![0u8; width * height * k];
+            let mut pb = vec![0u8; width * height * k];
+            let a = joint_bilateral_on(&cells, &guide, sigmas, Some(&mut pa), false);
+            let b = joint_bilateral_on(&cells, &guide, sigmas, Some(&mut pb), true);
+            assert_eq!(a, b, "{k} classes: labels");
+            assert_eq!(pa, pb, "{k} classes: probabilities");
+            assert!(
+                pa.iter().any(|&p| p > 0 && p < 255),
+                "no boundary pixel exercised"
+            );
+        }
+    }
 
     fn rgb(width: usize, height: usize, f: impl Fn(usize, usize) -> [u8; 3]) -> Rgb {
         Rgb {
