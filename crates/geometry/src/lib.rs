@@ -18,12 +18,15 @@
 //!   ([`RobotBody::ur`]) or from a URDF + SRDF ([`RobotBody::from_urdf`]).
 //! - [`CollisionWorld`]: the fast checker. [`CollisionWorld::is_free`] (structure-of-arrays
 //!   sphere data, per-link bounding-sphere early exit, no allocation), [`CollisionWorld::check`]
-//!   (which pair touches), [`CollisionWorld::clearance`] and the certified segment checks
+//!   (which pair touches), [`CollisionWorld::clearance`], [`CollisionWorld::nearest`]
+//!   (the closest pair and its signed distance: penetration depth, or clearance) and the certified segment checks
 //!   [`CollisionWorld::motion_free`] / [`CollisionWorld::first_collision_on_motion`]
 //!   (clearance stepping with configuration-dependent motion bounds, below).
 //! - [`validate`]: a brute-force dense validator written separately (exact distances,
 //!   tiny steps) to check the fast checker and every planned path.
 //! - [`moveit`]: MoveIt `PlanningScene` YAML to scene objects and allowed contacts.
+//! - [`tightness`]: how far a UR sphere model reaches beyond the housings it encloses, per
+//!   link (`evade robot tightness`).
 //!
 //! ```
 //! use evade_geometry::{CollisionWorld, Scene};
@@ -103,6 +106,7 @@ pub mod query;
 pub mod robots;
 mod scene;
 mod shape;
+pub mod tightness;
 pub mod urdf;
 pub mod validate;
 pub mod world;
@@ -114,7 +118,7 @@ pub use scene::{
 };
 pub use shape::{Object, Shape};
 pub use validate::{DenseValidator, validate_path_dense};
-pub use world::{CheckStats, CollisionWorld, Contact, ContactKind, MOTION_RESOLUTION};
+pub use world::{CheckStats, CollisionWorld, Contact, ContactKind, MOTION_RESOLUTION, Proximity};
 
 /// Errors of this crate.
 #[derive(Debug, thiserror::Error)]

@@ -68,6 +68,37 @@ impl std::fmt::Display for Contact {
     }
 }
 
+/// The closest link–obstacle (or link–link) pair at one configuration
+/// ([`CollisionWorld::nearest`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Proximity {
+    /// The pair: `contact.link` and `contact.other` (an object or, for a self pair, a link).
+    pub contact: Contact,
+    /// Signed distance of the sphere model to `other`, metres: the clearance when positive,
+    /// minus the penetration depth when negative.
+    pub distance: f64,
+}
+
+impl std::fmt::Display for Proximity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.distance < 0.0 {
+            write!(
+                f,
+                "{}, penetration {:.1} mm",
+                self.contact,
+                -1e3 * self.distance
+            )
+        } else {
+            write!(
+                f,
+                "{}, clearance {:.1} mm",
+                self.contact,
+                1e3 * self.distance
+            )
+        }
+    }
+}
+
 /// Counters of a motion check.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CheckStats {
@@ -951,6 +982,62 @@ impl CollisionWorld {
             }
         }
         best
+    }
+
+    /// The closest pair at `q`: the link and the object (or the other link of a
+    /// self-collision pair) of least signed distance between the sphere model (grown by the
+    /// padding against objects) and what it may not touch, with that distance in metres —
+    /// negative when they interpenetrate (its size is the penetration depth of the sphere
+    /// model). The distance is [`CollisionWorld::clearance`]; `None` in an empty world or
+    /// for non-finite joints.
+    pub fn nearest(&self, q: &Joints) -> Option<Proximity> {
+        if !q.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let frames = self.body.frames(q);
+        let mut best = f64::INFINITY;
+        let mut which: Option<(usize, Hit)> = None;
+        let nlinks = self.frame.len();
+        let pose = |l: usize, s: usize| {
+            let f = &frames[self.frame[l]];
+            f.transform_point(DVec3::new(self.sx[s], self.sy[s], self.sz[s]))
+        };
+        for l in 0..nlinks {
+            let bc = frames[self.frame[l]].transform_point(self.bound_center[l]);
+            for (oi, prim) in self.prims.iter().enumerate() {
+                if prim.allowed & (1u64 << l) != 0 {
+                    continue;
+                }
+                let lower =
+                    (bc - prim.center).length() - prim.radius - self.bound_radius[l] - self.padding;
+                if lower >= best {
+                    continue;
+                }
+                for s in self.start[l]..self.start[l + 1] {
+                    let d = prim.distance(pose(l, s), self.sr[s] + self.padding, best);
+                    if d < best {
+                        best = d;
+                        which = Some((l, Hit::Object(oi)));
+                    }
+                }
+            }
+        }
+        for &(a, b) in &self.self_pairs {
+            for i in self.start[a]..self.start[a + 1] {
+                let ca = pose(a, i);
+                for j in self.start[b]..self.start[b + 1] {
+                    let d = (ca - pose(b, j)).length() - self.sr[i] - self.sr[j];
+                    if d < best {
+                        best = d;
+                        which = Some((a, Hit::Link(b)));
+                    }
+                }
+            }
+        }
+        which.map(|(l, h)| Proximity {
+            contact: self.contact(l, h),
+            distance: best,
+        })
     }
 
     /// Whether every configuration on the straight joint-space segment from `a` to `b` is

@@ -12,6 +12,11 @@
 //!   (same seed, same path), range, time and iteration limits; `solve(termination)` returns a
 //!   [`PlanStatus`] (`InvalidStart`, `InvalidGoal`, `Timeout`, `IterationLimit`, `Exact`).
 //!   Every tree edge is certified as it is added.
+//! - Failure reasons: a start or goal in collision names the link, the obstacle and the
+//!   penetration depth ([`Obstruction`]); a search that runs out of time or iterations says
+//!   how close its trees came, what blocks the straight segment between their closest nodes
+//!   and the narrowest clearance it reached ([`SearchDiagnosis`]), in [`PlanError`]'s
+//!   message and as data.
 //! - [`Simplifier`]: greedy and random shortcutting and corner tightening, each change
 //!   re-validated with the certified motion check.
 //! - [`TimeParameterization`]: joint velocity/acceleration limits → a [`Trajectory`] sampled
@@ -59,6 +64,7 @@
 
 #![deny(missing_docs)]
 
+mod diagnosis;
 pub mod moveit;
 mod planning;
 mod problem;
@@ -70,6 +76,7 @@ mod trajectory;
 mod validity;
 mod world;
 
+pub use diagnosis::{Obstruction, SearchDiagnosis};
 pub use planning::{
     Goal, Plan, PlanStats, PlannerConfig, alternative_goals, goal_set, plan, validate_path,
 };
@@ -89,29 +96,38 @@ pub enum PlanError {
     /// The start state is outside the limits or in collision.
     #[error("start {reason}")]
     InvalidStart {
-        /// E.g. "in collision: link wrist_2_link with object `red_cylinder`".
+        /// E.g. "in collision: link wrist_2_link with object `red_cylinder`, penetration
+        /// 3.0 mm".
         reason: String,
+        /// The deepest contact (link, object, penetration, configuration), when known.
+        obstruction: Option<Box<Obstruction>>,
     },
     /// No goal state is valid.
     #[error("goal {reason}")]
     InvalidGoal {
-        /// E.g. "in collision: link tool0 with object `table`".
+        /// E.g. "in collision: link tool0 with object `table`, penetration 1.2 mm".
         reason: String,
+        /// The first goal's deepest contact, when known.
+        obstruction: Option<Box<Obstruction>>,
     },
     /// A TCP-pose goal without any IK solution inside the joint limits.
     #[error("goal pose unreachable")]
     GoalUnreachable,
     /// The time limit passed.
-    #[error("no path within {seconds} s")]
+    #[error("no path within {seconds} s{}", diagnosis::suffix(.diagnosis))]
     NoPathInTime {
         /// The limit.
         seconds: f64,
+        /// How close the search came, and where it was narrowest.
+        diagnosis: Option<Box<SearchDiagnosis>>,
     },
     /// The iteration limit was reached.
-    #[error("no path within {iterations} iterations")]
+    #[error("no path within {iterations} iterations{}", diagnosis::suffix(.diagnosis))]
     NoPathInIterations {
         /// The limit.
         iterations: u64,
+        /// How close the search came, and where it was narrowest.
+        diagnosis: Option<Box<SearchDiagnosis>>,
     },
     /// A parameter or input value that cannot be used.
     #[error("invalid planning input: {0}")]

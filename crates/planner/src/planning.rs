@@ -119,6 +119,7 @@ pub fn goal_set(
                 Some(g) => Ok(vec![g]),
                 None => Err(PlanError::InvalidGoal {
                     reason: format!("outside the joint limits: {q:?}"),
+                    obstruction: None,
                 }),
             }
         }
@@ -222,14 +223,30 @@ pub fn plan<W: ValidityWorld + ?Sized>(
     let plan_us = t0.elapsed().as_secs_f64() * 1e6;
     let raw = match status {
         PlanStatus::Exact(p) => p,
-        PlanStatus::InvalidStart { reason } => return Err(PlanError::InvalidStart { reason }),
-        PlanStatus::InvalidGoal { reason } => {
+        PlanStatus::InvalidStart {
+            reason,
+            obstruction,
+        } => {
+            return Err(PlanError::InvalidStart {
+                reason,
+                obstruction: obstruction.map(Box::new),
+            });
+        }
+        PlanStatus::InvalidGoal {
+            reason,
+            obstruction,
+        } => {
+            let obstruction = obstruction.map(Box::new);
             return Err(match goal {
-                Goal::Joints(_) => PlanError::InvalidGoal { reason },
+                Goal::Joints(_) => PlanError::InvalidGoal {
+                    reason,
+                    obstruction,
+                },
                 Goal::Pose(_) | Goal::AnyJoints(_) => PlanError::InvalidGoal {
                     reason: format!(
                         "{reason} (every one of the {goal_count} goal configurations is invalid; first shown)"
                     ),
+                    obstruction,
                 },
             });
         }
@@ -239,11 +256,13 @@ pub fn plan<W: ValidityWorld + ?Sized>(
                     .termination
                     .time_limit
                     .map_or(0.0, |d| d.as_secs_f64()),
+                diagnosis: rrt_stats.diagnosis,
             });
         }
         PlanStatus::IterationLimit => {
             return Err(PlanError::NoPathInIterations {
                 iterations: config.termination.max_iterations,
+                diagnosis: rrt_stats.diagnosis,
             });
         }
     };

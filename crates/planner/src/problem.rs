@@ -5,6 +5,7 @@ use std::time::{Duration, Instant};
 
 use evade_kinematics::Joints;
 
+use crate::diagnosis::Obstruction;
 use crate::trajectory::Path;
 
 /// One start state and a set of goal states, all in unwrapped joint coordinates. Reaching any
@@ -69,13 +70,17 @@ impl Default for Termination {
 pub enum PlanStatus {
     /// The start state is outside the joint limits or in collision.
     InvalidStart {
-        /// Why, e.g. "link wrist_2_link with object `red_cylinder`".
+        /// Why, e.g. "link wrist_2_link with object `red_cylinder`, penetration 3.0 mm".
         reason: String,
+        /// The deepest contact, when the world can name it.
+        obstruction: Option<Obstruction>,
     },
     /// No goal state is valid.
     InvalidGoal {
-        /// Why.
+        /// Why (of the first goal).
         reason: String,
+        /// The first goal's deepest contact, when the world can name it.
+        obstruction: Option<Obstruction>,
     },
     /// The time limit passed before a path was found.
     Timeout,

@@ -1,5 +1,5 @@
-//! The benchmark problem sets behind `evade bench plan`, generated in code from a seed (no
-//! data files):
+//! The benchmark problem sets behind `evade bench plan`, generated in code from a seed, or
+//! read from MoveIt files:
 //!
 //! - [`seed_cell`]: the seed's cell ([`Scene::seed_cell`]) with its start and goal on either
 //!   side of the two cylinders; run with different planner seeds.
@@ -12,9 +12,14 @@
 //!   the URDF, for which the UR IK does not apply, so start and goal are random joint
 //!   configurations whose flange lies 5–40 cm above the table, within reach, with the
 //!   flange's z axis pointing downwards (within 45°), collision-free.
+//! - [`moveit_dir`]: problems read from files — a directory of MoveIt `PlanningScene` +
+//!   `MotionPlanRequest` YAML pairs in the MotionBenchMaker layout (`<set>/sceneNNNN.yaml` +
+//!   `requestNNNN.yaml`, or a flat directory), sampled by [`Sampling`].
 //!
 //! [`run`] / [`run_with`] plan every problem on the calling thread and summarise timings
-//! ([`BenchReport`]); with `validate`, every returned path is re-checked with the dense
+//! ([`BenchReport`], per set as well when there are several; problems whose start or goal is
+//! invalid are counted apart, not as failures; every failure's reason is kept as data,
+//! [`Failure`]); with `validate`, every returned path is re-checked with the dense
 //! brute-force validator of `evade-geometry`. Success is reported two ways: over all
 //! problems, and over the *solvable* ones — a problem counts as unsolvable only when a
 //! reference search many times longer than the benchmark's budget
@@ -33,7 +38,11 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
+use std::collections::BTreeMap;
+
 use crate::PlanError;
+use crate::diagnosis::{Obstruction, SearchDiagnosis};
+use crate::moveit::read_motion_plan_request;
 use crate::planning::{Goal, PlannerConfig, plan};
 use crate::problem::Termination;
 use crate::validity::JointSpace;
@@ -41,14 +50,33 @@ use crate::validity::JointSpace;
 /// One planning problem: a scene and a start/goal pair.
 #[derive(Clone, Debug)]
 pub struct Problem {
-    /// Name, e.g. `tabletop-017`.
+    /// Name, e.g. `tabletop-017` or `cage_ur5/request0042`.
     pub name: String,
+    /// The set it belongs to (`tabletop`, a MotionBenchMaker set such as `cage_ur5`): the
+    /// benchmark reports each set apart.
+    pub set: String,
     /// The scene (robot, objects, allowed contacts).
     pub scene: Scene,
     /// Start configuration.
     pub start: Joints,
     /// Goal configuration.
     pub goal: Joints,
+    /// Further goals, any of which solves the problem as well (a MoveIt request's other
+    /// `goal_constraints`); usually empty.
+    pub other_goals: Vec<Joints>,
+}
+
+impl Problem {
+    /// The goal the planner is given: `goal`, or any of `goal` and `other_goals`.
+    pub fn planner_goal(&self) -> Goal {
+        if self.other_goals.is_empty() {
+            Goal::Joints(self.goal)
+        } else {
+            let mut all = vec![self.goal];
+            all.extend_from_slice(&self.other_goals);
+            Goal::AnyJoints(all)
+        }
+    }
 }
 
 /// The seed cell, `count` times (each run gets its own planner seed in [`run`]).
@@ -60,9 +88,11 @@ pub fn seed_cell(count: usize) -> Vec<Problem> {
     (0..count)
         .map(|i| Problem {
             name: format!("seed-cell-{i:03}"),
+            set: "seed".to_string(),
             scene: scene.clone(),
             start,
             goal,
+            other_goals: Vec::new(),
         })
         .collect()
 }
@@ -199,6 +229,8 @@ pub fn tabletop(count: usize, seed: u64) -> Result<Vec<Problem>, PlanError> {
         let name = format!("tabletop-{:03}", out.len());
         out.push(Problem {
             name,
+            set: "tabletop".to_string(),
+            other_goals: Vec::new(),
             scene: Scene {
                 start: Some(start),
                 goal: Some(goal),
@@ -326,6 +358,8 @@ pub fn urdf_tabletop(
         let name = format!("urdf-tabletop-{:03}", out.len());
         out.push(Problem {
             name,
+            set: "ur5".to_string(),
+            other_goals: Vec::new(),
             scene: Scene {
                 start: Some(start),
                 goal: Some(goal),
@@ -374,14 +408,73 @@ impl Summary {
     }
 }
 
+/// Why one problem was not solved (or not planned: an invalid start or goal), as data.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Failure {
+    /// The problem's name.
+    pub name: String,
+    /// Its set.
+    pub set: String,
+    /// `invalid_start`, `invalid_goal`, `goal_unreachable`, `timeout`, `iteration_limit` or
+    /// `error`.
+    pub status: &'static str,
+    /// The planner's message.
+    pub message: String,
+    /// For an invalid start or goal: the deepest contact (link, obstacle, penetration).
+    pub obstruction: Option<Obstruction>,
+    /// For a timeout or the iteration limit: how close the search came and where it was
+    /// narrowest.
+    pub diagnosis: Option<SearchDiagnosis>,
+}
+
+impl Failure {
+    fn of(p: &Problem, e: &PlanError) -> Failure {
+        let (status, obstruction, diagnosis) = match e {
+            PlanError::InvalidStart { obstruction, .. } => {
+                ("invalid_start", obstruction.as_deref().cloned(), None)
+            }
+            PlanError::InvalidGoal { obstruction, .. } => {
+                ("invalid_goal", obstruction.as_deref().cloned(), None)
+            }
+            PlanError::GoalUnreachable => ("goal_unreachable", None, None),
+            PlanError::NoPathInTime { diagnosis, .. } => {
+                ("timeout", None, diagnosis.as_deref().cloned())
+            }
+            PlanError::NoPathInIterations { diagnosis, .. } => {
+                ("iteration_limit", None, diagnosis.as_deref().cloned())
+            }
+            _ => ("error", None, None),
+        };
+        Failure {
+            name: p.name.clone(),
+            set: p.set.clone(),
+            status,
+            message: e.to_string(),
+            obstruction,
+            diagnosis,
+        }
+    }
+
+    /// Whether the problem itself is invalid (its start or every goal in collision or
+    /// outside the limits): not a planning failure.
+    pub fn is_invalid_problem(&self) -> bool {
+        matches!(self.status, "invalid_start" | "invalid_goal")
+    }
+}
+
 /// The result of running a problem set.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct BenchReport {
     /// Problems run.
     pub problems: usize,
+    /// Problems whose start and goal are valid (the others are counted in
+    /// `invalid_problems`, not as failures).
+    pub valid: usize,
+    /// Problems whose start or every goal is in collision or outside the limits.
+    pub invalid_problems: usize,
     /// Problems solved.
     pub solved: usize,
-    /// `solved / problems`.
+    /// `solved / valid`.
     pub success_rate: f64,
     /// Planning time, µs (solved problems).
     pub plan_us: Summary,
@@ -395,9 +488,13 @@ pub struct BenchReport {
     pub direct: usize,
     /// Paths rejected by the dense validator (must be 0); only counted with `validate`.
     pub invalid_paths: usize,
-    /// Name and error of each unsolved problem.
+    /// Names of those paths' problems.
+    pub invalid_path_problems: Vec<String>,
+    /// Name and error of each valid problem left unsolved.
     pub failures: Vec<(String, String)>,
-    /// Problems known or presumed solvable: all of them, less those that the reference
+    /// Every unsolved problem (invalid ones included) with its reason as data.
+    pub failure_details: Vec<Failure>,
+    /// Problems known or presumed solvable: all valid ones, less those that the reference
     /// search of [`RunOptions::reference_seconds`] could not solve either.
     pub solvable: usize,
     /// `solved / solvable`.
@@ -408,6 +505,10 @@ pub struct BenchReport {
     pub repeat: usize,
     /// Mean joint-space length of the returned (simplified) paths, radians.
     pub mean_path_length_rad: f64,
+    /// The same figures per set, when the problems come from more than one set (a
+    /// MotionBenchMaker directory), by set name.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub sets: BTreeMap<String, BenchReport>,
 }
 
 /// How [`run_with`] runs a problem set.
@@ -447,7 +548,7 @@ fn reference_solves(p: &Problem, seconds: f64) -> Result<bool, PlanError> {
         c.rrt.range = range;
         c.simplifier = None;
         c.termination = Termination::seconds(seconds / 4.0, u64::MAX);
-        if plan(&world, &space, None, &p.start, &Goal::Joints(p.goal), &c).is_ok() {
+        if plan(&world, &space, None, &p.start, &p.planner_goal(), &c).is_ok() {
             return Ok(true);
         }
     }
@@ -471,78 +572,134 @@ pub fn run(
     )
 }
 
+/// What happened to one problem of a run.
+struct Outcome {
+    set: String,
+    /// Planning and simplification time of the fastest run, µs, when solved.
+    times: Option<(f64, f64)>,
+    checks: u64,
+    length: f64,
+    direct: bool,
+    invalid_path: Option<String>,
+    failure: Option<Failure>,
+    unsolvable: Option<String>,
+}
+
 /// Plans every problem (planner seed = the problem's index), on this thread.
 pub fn run_with(
     problems: &[Problem],
     config: &PlannerConfig,
     options: &RunOptions,
 ) -> Result<BenchReport, PlanError> {
-    let validate = options.validate;
     let repeat = options.repeat.max(1);
-    let mut plan_us = Vec::with_capacity(problems.len());
-    let mut simplify_us = Vec::with_capacity(problems.len());
-    let mut total_us = Vec::with_capacity(problems.len());
-    let mut report = BenchReport {
-        problems: problems.len(),
-        ..BenchReport::default()
-    };
-    let mut checks = 0u64;
-    let mut length = 0.0;
+    let mut outcomes = Vec::with_capacity(problems.len());
     for (i, p) in problems.iter().enumerate() {
         let world = CollisionWorld::new(&p.scene)?;
         let space = JointSpace::from_limits(&world.body().position_limits());
         let mut c = *config;
         c.rrt.seed = config.rrt.seed.wrapping_add(i as u64);
-        match plan(&world, &space, None, &p.start, &Goal::Joints(p.goal), &c) {
+        let goal = p.planner_goal();
+        let mut outcome = Outcome {
+            set: p.set.clone(),
+            times: None,
+            checks: 0,
+            length: 0.0,
+            direct: false,
+            invalid_path: None,
+            failure: None,
+            unsolvable: None,
+        };
+        match plan(&world, &space, None, &p.start, &goal, &c) {
             Ok(result) => {
-                report.solved += 1;
                 let (mut best_plan, mut best_simplify) =
                     (result.stats.plan_us, result.stats.simplify_us);
                 for _ in 1..repeat {
-                    if let Ok(again) =
-                        plan(&world, &space, None, &p.start, &Goal::Joints(p.goal), &c)
+                    if let Ok(again) = plan(&world, &space, None, &p.start, &goal, &c)
                         && again.stats.plan_us + again.stats.simplify_us < best_plan + best_simplify
                     {
                         best_plan = again.stats.plan_us;
                         best_simplify = again.stats.simplify_us;
                     }
                 }
-                plan_us.push(best_plan);
-                simplify_us.push(best_simplify);
-                total_us.push(best_plan + best_simplify);
-                checks += result.stats.collision_checks;
-                length += result.stats.path_length_rad;
-                report.direct += usize::from(result.stats.direct);
-                if validate {
+                outcome.times = Some((best_plan, best_simplify));
+                outcome.checks = result.stats.collision_checks;
+                outcome.length = result.stats.path_length_rad;
+                outcome.direct = result.stats.direct;
+                if options.validate {
                     let dense = DenseValidator::new(&p.scene)?;
                     if let Err((q, contact)) = dense.validate_path(&result.path.waypoints, 2e-3) {
                         tracing::error!("{}: path invalid at {q:?}: {contact}", p.name);
-                        report.invalid_paths += 1;
+                        outcome.invalid_path = Some(p.name.clone());
                     }
                 }
             }
             Err(e) => {
-                report.failures.push((p.name.clone(), e.to_string()));
-                if let Some(seconds) = options.reference_seconds
+                let failure = Failure::of(p, &e);
+                if !failure.is_invalid_problem()
+                    && let Some(seconds) = options.reference_seconds
                     && !reference_solves(p, seconds)?
                 {
-                    report.unsolvable.push(p.name.clone());
+                    outcome.unsolvable = Some(p.name.clone());
                 }
+                outcome.failure = Some(failure);
             }
         }
+        outcomes.push(outcome);
     }
-    report.repeat = repeat;
-    report.solvable = problems.len() - report.unsolvable.len();
-    report.success_rate_solvable = if report.solvable == 0 {
-        0.0
-    } else {
-        report.solved as f64 / report.solvable as f64
+    let all: Vec<&Outcome> = outcomes.iter().collect();
+    let mut report = summarise(&all, repeat);
+    let names: std::collections::BTreeSet<&str> = outcomes.iter().map(|o| o.set.as_str()).collect();
+    if names.len() > 1 {
+        for name in names {
+            let of_set: Vec<&Outcome> = outcomes.iter().filter(|o| o.set == name).collect();
+            report
+                .sets
+                .insert(name.to_string(), summarise(&of_set, repeat));
+        }
+    }
+    Ok(report)
+}
+
+/// The report of some outcomes (no per-set breakdown).
+fn summarise(outcomes: &[&Outcome], repeat: usize) -> BenchReport {
+    let mut report = BenchReport {
+        problems: outcomes.len(),
+        repeat,
+        ..BenchReport::default()
     };
-    report.success_rate = if problems.is_empty() {
-        0.0
-    } else {
-        report.solved as f64 / problems.len() as f64
-    };
+    let (mut plan_us, mut simplify_us, mut total_us) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut checks, mut length) = (0u64, 0.0);
+    for o in outcomes {
+        if let Some((p, s)) = o.times {
+            report.solved += 1;
+            plan_us.push(p);
+            simplify_us.push(s);
+            total_us.push(p + s);
+            checks += o.checks;
+            length += o.length;
+            report.direct += usize::from(o.direct);
+        }
+        if let Some(name) = &o.invalid_path {
+            report.invalid_paths += 1;
+            report.invalid_path_problems.push(name.clone());
+        }
+        if let Some(f) = &o.failure {
+            if f.is_invalid_problem() {
+                report.invalid_problems += 1;
+            } else {
+                report.failures.push((f.name.clone(), f.message.clone()));
+            }
+            report.failure_details.push(f.clone());
+        }
+        if let Some(name) = &o.unsolvable {
+            report.unsolvable.push(name.clone());
+        }
+    }
+    report.valid = report.problems - report.invalid_problems;
+    report.solvable = report.valid - report.unsolvable.len();
+    let rate = |n: usize, d: usize| if d == 0 { 0.0 } else { n as f64 / d as f64 };
+    report.success_rate = rate(report.solved, report.valid);
+    report.success_rate_solvable = rate(report.solved, report.solvable);
     report.plan_us = Summary::of(&plan_us);
     report.simplify_us = Summary::of(&simplify_us);
     report.total_us = Summary::of(&total_us);
@@ -556,5 +713,142 @@ pub fn run_with(
     } else {
         0.0
     };
-    Ok(report)
+    report
+}
+
+/// Which problems of a MoveIt directory [`moveit_dir`] reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sampling {
+    /// Every `every`-th problem of each set (in file order), starting with the first.
+    pub every: usize,
+    /// At most this many problems per set.
+    pub limit: Option<usize>,
+}
+
+impl Default for Sampling {
+    fn default() -> Self {
+        Sampling {
+            every: 1,
+            limit: None,
+        }
+    }
+}
+
+fn dir_error(path: &std::path::Path, message: impl std::fmt::Display) -> PlanError {
+    PlanError::InvalidParameter(format!("{}: {message}", path.display()))
+}
+
+/// The scene files `sceneNNNN.yaml` of `dir`, sorted, each with its `requestNNNN.yaml`.
+fn scene_request_pairs(
+    dir: &std::path::Path,
+) -> Result<Vec<(std::path::PathBuf, std::path::PathBuf)>, PlanError> {
+    let entries =
+        std::fs::read_dir(dir).map_err(|e| dir_error(dir, format!("cannot read: {e}")))?;
+    let mut scenes = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| dir_error(dir, format!("cannot list: {e}")))?;
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        if let Some(rest) = name.strip_prefix("scene")
+            && let Some(number) = rest.strip_suffix(".yaml")
+            && entry.path().is_file()
+        {
+            scenes.push((number.to_string(), entry.path()));
+        }
+    }
+    scenes.sort();
+    scenes
+        .into_iter()
+        .map(|(number, scene)| {
+            let request = dir.join(format!("request{number}.yaml"));
+            if request.is_file() {
+                Ok((scene, request))
+            } else {
+                Err(dir_error(
+                    &scene,
+                    format!("has no request file {}", request.display()),
+                ))
+            }
+        })
+        .collect()
+}
+
+/// The problems of a directory of MoveIt `PlanningScene` / `MotionPlanRequest` YAML pairs in
+/// the MotionBenchMaker layout: `DIR/<set>/sceneNNNN.yaml` + `requestNNNN.yaml` (one set
+/// per subdirectory, sets in name order), or those files directly in `DIR` (one set, named
+/// after `DIR`). Each pair becomes a problem for `robot` (objects from the scene, start and
+/// goals from the request; the request's `goal_constraints` are alternative goals), named
+/// `<set>/requestNNNN`. A file that cannot be read or used is an error naming it; a
+/// directory with no scene file is an error.
+pub fn moveit_dir(
+    dir: &std::path::Path,
+    robot: &RobotSpec,
+    sampling: Sampling,
+) -> Result<Vec<Problem>, PlanError> {
+    let every = sampling.every.max(1);
+    let mut sets: Vec<(String, std::path::PathBuf)> = Vec::new();
+    if scene_request_pairs(dir)?.is_empty() {
+        let entries =
+            std::fs::read_dir(dir).map_err(|e| dir_error(dir, format!("cannot read: {e}")))?;
+        for entry in entries {
+            let entry = entry.map_err(|e| dir_error(dir, format!("cannot list: {e}")))?;
+            if entry.path().is_dir()
+                && let Some(name) = entry.file_name().to_str()
+            {
+                sets.push((name.to_string(), entry.path()));
+            }
+        }
+        sets.sort();
+    } else {
+        let name = dir
+            .canonicalize()
+            .ok()
+            .and_then(|d| d.file_name().and_then(|n| n.to_str()).map(str::to_string))
+            .unwrap_or_else(|| "moveit".to_string());
+        sets.push((name, dir.to_path_buf()));
+    }
+    let body = robot.body()?;
+    let mut out = Vec::new();
+    for (set, path) in &sets {
+        let pairs = scene_request_pairs(path)?;
+        let picked = pairs
+            .iter()
+            .step_by(every)
+            .take(sampling.limit.unwrap_or(usize::MAX));
+        for (scene_file, request_file) in picked {
+            let scene = evade_geometry::moveit::read_planning_scene(scene_file)
+                .and_then(|ps| ps.to_scene(robot.clone()))?;
+            let request = read_motion_plan_request(request_file, body.joint_names())?;
+            let start = request.start.or(scene.start).ok_or_else(|| {
+                dir_error(request_file, "has no start_state.joint_state".to_string())
+            })?;
+            let (goal, other_goals) = match request.goals.split_first() {
+                Some((g, rest)) => (*g, rest.to_vec()),
+                None => return Err(dir_error(request_file, "has no goal")),
+            };
+            let stem = request_file
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("request");
+            out.push(Problem {
+                name: format!("{set}/{stem}"),
+                set: set.clone(),
+                scene: Scene {
+                    start: Some(start),
+                    goal: Some(goal),
+                    ..scene
+                },
+                start,
+                goal,
+                other_goals,
+            });
+        }
+    }
+    if out.is_empty() {
+        return Err(dir_error(
+            dir,
+            "no sceneNNNN.yaml + requestNNNN.yaml pairs (in it or in its subdirectories)",
+        ));
+    }
+    Ok(out)
 }

@@ -35,6 +35,7 @@ use evade_kinematics::Joints;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
+use crate::diagnosis::{Obstruction, SearchDiagnosis};
 use crate::problem::{PlanStatus, ProblemDefinition, Termination};
 use crate::trajectory::Path;
 use crate::validity::{CheckCounter, JointSpace, ValidityWorld, distance_squared, interpolate};
@@ -69,7 +70,7 @@ impl Default for RrtConnect {
 }
 
 /// What one `solve` did, for statistics.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct RrtStats {
     /// Samples drawn.
     pub iterations: u64,
@@ -77,6 +78,9 @@ pub struct RrtStats {
     pub tree_nodes: usize,
     /// Whether the straight start–goal segment solved the problem.
     pub direct: bool,
+    /// After a timeout or the iteration limit: how close the trees came, and where the
+    /// search was narrowest ([`SearchDiagnosis`]).
+    pub diagnosis: Option<Box<SearchDiagnosis>>,
 }
 
 const ROOT: u32 = u32::MAX;
@@ -190,6 +194,16 @@ impl Tree {
         }
     }
 
+    /// The nodes not cut from the tree.
+    fn live_nodes(&self) -> Vec<Joints> {
+        self.nodes
+            .iter()
+            .zip(&self.dead)
+            .filter(|(_, dead)| !**dead)
+            .map(|(q, _)| *q)
+            .collect()
+    }
+
     /// Node `i` and its ancestors up to the root, `i` first.
     fn branch(&self, mut i: usize) -> Vec<Joints> {
         let mut out = Vec::new();
@@ -231,18 +245,21 @@ impl RrtConnect {
         if let Some((i, v, [lo, hi])) = space.violation(&start) {
             return PlanStatus::InvalidStart {
                 reason: limit_reason(i, v, lo, hi),
+                obstruction: None,
             };
         }
         if !counter.is_valid(world, &start) {
+            let (reason, obstruction) = collision_reason(world, &start);
             return PlanStatus::InvalidStart {
-                reason: collision_reason(world, &start),
+                reason,
+                obstruction,
             };
         }
         let mut goals: Vec<Joints> = Vec::with_capacity(problem.goals.len());
-        let mut first_reason: Option<String> = None;
+        let mut first_reason: Option<(String, Option<Obstruction>)> = None;
         for g in &problem.goals {
             if let Some((i, v, [lo, hi])) = space.violation(g) {
-                first_reason.get_or_insert_with(|| limit_reason(i, v, lo, hi));
+                first_reason.get_or_insert_with(|| (limit_reason(i, v, lo, hi), None));
                 continue;
             }
             if counter.is_valid(world, g) {
@@ -252,8 +269,11 @@ impl RrtConnect {
             }
         }
         if goals.is_empty() {
+            let (reason, obstruction) =
+                first_reason.unwrap_or_else(|| ("empty goal set".to_string(), None));
             return PlanStatus::InvalidGoal {
-                reason: first_reason.unwrap_or_else(|| "empty goal set".to_string()),
+                reason,
+                obstruction,
             };
         }
         // Closest goal first: the direct attempts and the goal tree's root order.
@@ -278,17 +298,22 @@ impl RrtConnect {
         let mut a_is_start = true;
         let mut iteration = 0u64;
         loop {
-            if iteration >= termination.max_iterations {
+            let out_of_iterations = iteration >= termination.max_iterations;
+            if out_of_iterations || deadline.is_some_and(|d| Instant::now() >= d) {
                 stats.iterations = iteration;
                 stats.tree_nodes = start_tree.nodes.len() + goal_tree.nodes.len();
-                return PlanStatus::IterationLimit;
-            }
-            if let Some(d) = deadline
-                && Instant::now() >= d
-            {
-                stats.iterations = iteration;
-                stats.tree_nodes = start_tree.nodes.len() + goal_tree.nodes.len();
-                return PlanStatus::Timeout;
+                stats.diagnosis = SearchDiagnosis::of(
+                    world,
+                    &start_tree.live_nodes(),
+                    &goal_tree.live_nodes(),
+                    iteration,
+                )
+                .map(Box::new);
+                return if out_of_iterations {
+                    PlanStatus::IterationLimit
+                } else {
+                    PlanStatus::Timeout
+                };
             }
             if iteration == Self::ALTERNATIVE_GOAL_DELAY && !problem.alternative_goals.is_empty() {
                 let before = goal_tree.nodes.len();
@@ -356,11 +381,27 @@ fn limit_reason(joint: usize, value: f64, lo: f64, hi: f64) -> String {
     )
 }
 
-fn collision_reason<W: ValidityWorld + ?Sized>(world: &W, q: &Joints) -> String {
-    match world.invalid_reason(q) {
+/// Why `q` is invalid: the deepest contact with its penetration when the world can measure
+/// it, else the world's own reason.
+fn collision_reason<W: ValidityWorld + ?Sized>(
+    world: &W,
+    q: &Joints,
+) -> (String, Option<Obstruction>) {
+    if let Some(o) = Obstruction::at(world, q).filter(|o| o.distance_m <= 0.0) {
+        return (
+            format!(
+                "in collision: {}, penetration {:.1} mm",
+                o.pair(),
+                -1e3 * o.distance_m
+            ),
+            Some(o),
+        );
+    }
+    let reason = match world.invalid_reason(q) {
         Some(r) => format!("in collision: {r}"),
         None => "invalid".to_string(),
-    }
+    };
+    (reason, None)
 }
 
 /// One EXTEND step of `tree` towards `target`.
@@ -529,11 +570,11 @@ mod tests {
         let w = wall_world();
         let ok = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         match solve(&w, [0.0; 6], vec![ok], 0) {
-            PlanStatus::InvalidStart { reason } => assert_eq!(reason, "in collision: box 0"),
+            PlanStatus::InvalidStart { reason, .. } => assert_eq!(reason, "in collision: box 0"),
             other => panic!("{other:?}"),
         }
         match solve(&w, [9.0, 0.0, 0.0, 0.0, 0.0, 0.0], vec![ok], 0) {
-            PlanStatus::InvalidStart { reason } => {
+            PlanStatus::InvalidStart { reason, .. } => {
                 assert!(
                     reason.starts_with("outside the joint limits: joint 1 = 9.0000"),
                     "{reason}"
@@ -542,7 +583,7 @@ mod tests {
             other => panic!("{other:?}"),
         }
         match solve(&w, ok, vec![[0.0, 3.0, 0.0, 0.0, 0.0, 0.0]], 0) {
-            PlanStatus::InvalidGoal { reason } => assert_eq!(reason, "in collision: box 1"),
+            PlanStatus::InvalidGoal { reason, .. } => assert_eq!(reason, "in collision: box 1"),
             other => panic!("{other:?}"),
         }
         // A goal enclosed in a box shell cannot be reached: iteration limit.

@@ -18,6 +18,14 @@ pub trait StateValidityChecker: Sync {
     /// A human-readable reason why `q` is invalid, e.g. "link wrist_2_link with object
     /// `red_cylinder`"; `None` when `q` is valid.
     fn invalid_reason(&self, q: &Joints) -> Option<String>;
+
+    /// The closest obstacle at `q` and its signed distance (negative: the penetration
+    /// depth), for failure reports; `None` when the checker cannot tell (the default) or
+    /// there is nothing to hit. Never called on the planner's hot path.
+    fn nearest_obstacle(&self, q: &Joints) -> Option<evade_geometry::Proximity> {
+        let _ = q;
+        None
+    }
 }
 
 /// Decides whether a straight joint-space motion is valid.

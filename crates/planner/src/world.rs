@@ -16,6 +16,10 @@ impl StateValidityChecker for CollisionWorld {
     fn invalid_reason(&self, q: &Joints) -> Option<String> {
         self.check(q).map(|c| c.to_string())
     }
+
+    fn nearest_obstacle(&self, q: &Joints) -> Option<evade_geometry::Proximity> {
+        self.nearest(q)
+    }
 }
 
 impl MotionValidator for CollisionWorld {

@@ -107,6 +107,17 @@ fn check(start: [f64; 6], goal: Goal, termination: Termination, expected: &str) 
     assert_eq!(e.to_string(), expected);
 }
 
+/// As [`check`], for messages that go on with a diagnosis after `expected`.
+fn check_start(start: [f64; 6], goal: Goal, termination: Termination, expected: &str) {
+    let (_, world, space, arm) = seed_world();
+    let mut c = PlannerConfig::seeded(0);
+    c.termination = termination;
+    let e = plan(&world, &space, Some(&arm), &start, &goal, &c).unwrap_err();
+    let text = e.to_string();
+    assert!(text.starts_with(expected), "`{text}` does not start with `{expected}`");
+    assert!(text.contains("narrowest clearance reached: link "), "{text}");
+}
+
 #[test]
 fn bad_requests_give_clear_errors() {
     let (scene, world, _, _) = seed_world();
@@ -123,15 +134,20 @@ fn bad_requests_give_clear_errors() {
             (c.kind == evade_geometry::world::ContactKind::Object).then_some((q, c))
         })
         .expect("some configuration hits an object");
-    let (q, contact) = colliding;
+    let (q, _) = colliding;
+    // The deepest contact is named, with its penetration.
+    let deepest = world.nearest(&q).expect("the cell has objects");
+    assert!(deepest.distance < 0.0);
     let iters = Termination::iterations(1000);
     check(
         q,
         Goal::Joints(goal),
         iters,
         &format!(
-            "start in collision: link {} with object `{}`",
-            contact.link, contact.other
+            "start in collision: link {} with object `{}`, penetration {:.1} mm",
+            deepest.contact.link,
+            deepest.contact.other,
+            -1e3 * deepest.distance
         ),
     );
     check(
@@ -139,8 +155,10 @@ fn bad_requests_give_clear_errors() {
         Goal::Joints(q),
         iters,
         &format!(
-            "goal in collision: link {} with object `{}`",
-            contact.link, contact.other
+            "goal in collision: link {} with object `{}`, penetration {:.1} mm",
+            deepest.contact.link,
+            deepest.contact.other,
+            -1e3 * deepest.distance
         ),
     );
     check(
@@ -149,17 +167,17 @@ fn bad_requests_give_clear_errors() {
         iters,
         "goal pose unreachable",
     );
-    check(
+    check_start(
         start,
         Goal::Joints(goal),
         Termination::seconds(1e-9, u64::MAX),
-        "no path within 0.000000001 s",
+        "no path within 0.000000001 s: after 0 samples (1 + 1 tree nodes) the trees came within ",
     );
-    check(
+    check_start(
         start,
         Goal::Joints(goal),
         Termination::iterations(0),
-        "no path within 0 iterations",
+        "no path within 0 iterations: after 0 samples (1 + 1 tree nodes) the trees came within ",
     );
     check(
         [7.0, 0.0, 0.0, 0.0, 0.0, 0.0],

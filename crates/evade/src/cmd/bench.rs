@@ -1,15 +1,16 @@
 //! `evade bench`: benchmarks on one thread. `evade bench plan` runs a planning problem set
-//! and prints the success rate and min/median/p95/max of planning, simplification and total
-//! time.
+//! (generated, or a directory of MoveIt scene/request pairs with `--moveit`) and prints the
+//! success rate and min/median/p95/max of planning, simplification and total time, per set
+//! and overall.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use evade_geometry::UrdfSource;
+use evade_geometry::{RobotSpec, UrdfSource};
 use evade_kinematics::RobotModel;
-use evade_planner::problems::{self, BenchReport, RunOptions, Summary};
+use evade_planner::problems::{self, BenchReport, RunOptions, Sampling, Summary};
 use evade_planner::{PlannerConfig, Termination};
 
 /// `evade bench …`.
@@ -73,6 +74,18 @@ pub struct BenchPlanArgs {
     /// SRDF of the `ur5` set when `--urdf` is a file.
     #[arg(long)]
     srdf: Option<PathBuf>,
+    /// A directory of MoveIt `PlanningScene` + `MotionPlanRequest` YAML pairs instead of a
+    /// generated set: the MotionBenchMaker layout (`DIR/<set>/sceneNNNN.yaml` +
+    /// `requestNNNN.yaml`) or the files directly in DIR; robot from `--urdf`/`--srdf`.
+    /// Every returned path is re-checked densely (as `--validate`).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["set", "count"])]
+    moveit: Option<PathBuf>,
+    /// With `--moveit`: every N-th problem of each set, starting with the first.
+    #[arg(long, value_name = "N", default_value_t = 1, requires = "moveit")]
+    every: usize,
+    /// With `--moveit`: at most N problems of each set.
+    #[arg(long, value_name = "N", requires = "moveit")]
+    limit: Option<usize>,
 }
 
 /// Dispatches `evade bench …`.
@@ -92,6 +105,58 @@ fn row(name: &str, s: &Summary) -> String {
     )
 }
 
+/// One set's (or the whole run's) lines: counts, then min/median/p95/max of each time;
+/// with `reasons`, the first unsolved and invalid problems with their reasons.
+fn print_report(name: &str, r: &BenchReport, validate: bool, reasons: bool) {
+    println!(
+        "set {name}: {} problems, {} valid ({} invalid start or goal), solved {} ({:.1} % of the valid), direct {}, mean collision checks {:.0}{}",
+        r.problems,
+        r.valid,
+        r.invalid_problems,
+        r.solved,
+        100.0 * r.success_rate,
+        r.direct,
+        r.mean_collision_checks,
+        if validate {
+            format!(
+                ", invalid paths (dense re-check at 0.002 rad) {}",
+                r.invalid_paths
+            )
+        } else {
+            String::new()
+        }
+    );
+    println!(
+        "{:<14}{:>10}{:>10}{:>10}{:>12}",
+        "µs", "min", "median", "p95", "max"
+    );
+    println!("{}", row("plan", &r.plan_us));
+    println!("{}", row("simplify", &r.simplify_us));
+    println!("{}", row("total", &r.total_us));
+    if !reasons {
+        return;
+    }
+    for name in &r.invalid_path_problems {
+        println!("INVALID PATH {name}");
+    }
+    for f in r
+        .failure_details
+        .iter()
+        .filter(|f| !f.is_invalid_problem())
+        .take(10)
+    {
+        println!("unsolved {}: {}", f.name, f.message);
+    }
+    for f in r
+        .failure_details
+        .iter()
+        .filter(|f| f.is_invalid_problem())
+        .take(10)
+    {
+        println!("invalid problem {}: {}", f.name, f.message);
+    }
+}
+
 fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
     if a.count == 0 {
         bail!("--count must be at least 1");
@@ -102,18 +167,37 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
             a.time_limit
         );
     }
-    let set = match a.set {
-        ProblemSet::Seed => problems::seed_cell(a.count),
-        ProblemSet::Tabletop => {
-            problems::tabletop(a.count, a.seed).context("generating the tabletop set")?
+    if a.every == 0 {
+        bail!("--every must be at least 1");
+    }
+    if a.limit == Some(0) {
+        bail!("--limit must be at least 1");
+    }
+    let set = if let Some(dir) = &a.moveit {
+        let robot = RobotSpec {
+            urdf: Some(UrdfSource::from_flag(&a.urdf, a.srdf.clone()).context("--urdf/--srdf")?),
+            ..RobotSpec::ur(RobotModel::builtin("ur5")?)
+        };
+        let sampling = Sampling {
+            every: a.every,
+            limit: a.limit,
+        };
+        problems::moveit_dir(dir, &robot, sampling)
+            .with_context(|| format!("--moveit {}", dir.display()))?
+    } else {
+        match a.set {
+            ProblemSet::Seed => problems::seed_cell(a.count),
+            ProblemSet::Tabletop => {
+                problems::tabletop(a.count, a.seed).context("generating the tabletop set")?
+            }
+            ProblemSet::Ur5Urdf => problems::urdf_tabletop(
+                UrdfSource::from_flag(&a.urdf, a.srdf.clone()).context("--urdf/--srdf")?,
+                RobotModel::builtin("ur5")?,
+                a.count,
+                a.seed,
+            )
+            .with_context(|| format!("generating the ur5 set from {}", a.urdf))?,
         }
-        ProblemSet::Ur5Urdf => problems::urdf_tabletop(
-            UrdfSource::from_flag(&a.urdf, a.srdf.clone()).context("--urdf/--srdf")?,
-            RobotModel::builtin("ur5")?,
-            a.count,
-            a.seed,
-        )
-        .with_context(|| format!("generating the ur5 set from {}", a.urdf))?,
     };
     let mut config = PlannerConfig::seeded(a.seed);
     config.termination = Termination::seconds(a.time_limit, u64::MAX);
@@ -126,8 +210,9 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
             a.reference
         );
     }
+    let validate = a.validate || a.moveit.is_some();
     let options = RunOptions {
-        validate: a.validate,
+        validate,
         repeat: a.repeat,
         reference_seconds: (a.reference > 0.0).then_some(a.reference),
     };
@@ -135,21 +220,26 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
-            "set {}: {} problems, solved {} ({:.1} %), direct {}, mean collision checks {:.0}{}",
-            a.set
+        let name = match &a.moveit {
+            Some(dir) => dir.display().to_string(),
+            None => a
+                .set
                 .to_possible_value()
                 .map_or_else(|| format!("{:?}", a.set), |v| v.get_name().to_string()),
-            report.problems,
-            report.solved,
-            100.0 * report.success_rate,
-            report.direct,
-            report.mean_collision_checks,
-            if a.validate {
-                format!(", invalid paths {}", report.invalid_paths)
+        };
+        for (set, r) in &report.sets {
+            print_report(set, r, validate, false);
+            println!();
+        }
+        print_report(
+            &if report.sets.is_empty() {
+                name
             } else {
-                String::new()
-            }
+                format!("all of {name}")
+            },
+            &report,
+            validate,
+            true,
         );
         if a.reference > 0.0 {
             println!(
@@ -158,16 +248,6 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
                 100.0 * report.success_rate_solvable,
                 report.unsolvable
             );
-        }
-        println!(
-            "{:<14}{:>10}{:>10}{:>10}{:>12}",
-            "µs", "min", "median", "p95", "max"
-        );
-        println!("{}", row("plan", &report.plan_us));
-        println!("{}", row("simplify", &report.simplify_us));
-        println!("{}", row("total", &report.total_us));
-        for (name, e) in report.failures.iter().take(10) {
-            println!("unsolved {name}: {e}");
         }
     }
     Ok(if report.invalid_paths > 0 {

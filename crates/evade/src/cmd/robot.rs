@@ -18,6 +18,65 @@ use super::kin::{parse_numbers, parse_tcp, six};
 pub enum RobotCommand {
     /// The collision spheres (centre in the base frame, radius, link) at joint angles.
     Spheres(SpheresArgs),
+    /// How far each link's sphere model reaches beyond its documented housings (largest and
+    /// mean outward distance of the spheres' outer surface), per UR model.
+    Tightness(TightnessArgs),
+}
+
+/// `evade robot tightness`.
+#[derive(Args, Debug)]
+pub struct TightnessArgs {
+    /// UR models to report, comma-separated (built-in names or model files).
+    #[arg(long, default_value = "ur3,ur3e,ur5,ur5e,ur10,ur10e,ur16e")]
+    robot: String,
+    /// Points sampled on each sphere's surface.
+    #[arg(long, default_value_t = 400)]
+    points: usize,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn tightness(a: &TightnessArgs) -> Result<ExitCode> {
+    if a.points < 20 {
+        bail!("--points {} must be at least 20", a.points);
+    }
+    let mut all = Vec::new();
+    for name in a.robot.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        let model =
+            RobotModel::from_name_or_file(name).with_context(|| format!("--robot {name}"))?;
+        let links = evade_geometry::tightness::sphere_excess(&model, None, a.points);
+        all.push((model.name.clone(), links));
+    }
+    if a.json {
+        let out: Vec<Value> = all
+            .iter()
+            .map(|(m, links)| json!({"robot": m, "links": links}))
+            .collect();
+        println!("{}", serde_json::to_string(&out)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    for (m, links) in &all {
+        println!(
+            "{m}: sphere model beyond the housings (outer surface, {} points a sphere)",
+            a.points
+        );
+        println!(
+            "  {:<16}{:>8}{:>10}{:>12}{:>12}",
+            "link", "spheres", "housings", "max mm", "mean mm"
+        );
+        for l in links {
+            println!(
+                "  {:<16}{:>8}{:>10}{:>12.1}{:>12.1}",
+                l.link,
+                l.spheres,
+                l.housings,
+                1e3 * l.max_excess_m,
+                1e3 * l.mean_excess_m
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `evade robot spheres`.
@@ -62,6 +121,7 @@ pub struct SpheresArgs {
 pub fn robot(cmd: &RobotCommand) -> Result<ExitCode> {
     match cmd {
         RobotCommand::Spheres(a) => spheres(a),
+        RobotCommand::Tightness(a) => tightness(a),
     }
 }
 

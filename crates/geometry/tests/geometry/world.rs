@@ -287,3 +287,64 @@ fn world_is_send_and_sync() {
     fn assert_send_sync<T: Send + Sync>() {}
     assert_send_sync::<CollisionWorld>();
 }
+
+/// `nearest` names the pair whose signed distance is the clearance: recomputed by brute
+/// force from the posed spheres and the objects' exact distances, it is the smallest of
+/// that pair's and equals `clearance` (negative, the penetration depth, when colliding).
+#[test]
+fn nearest_names_the_pair_of_least_distance() {
+    let scene = busy_cell();
+    let world = CollisionWorld::new(&scene).unwrap();
+    let body = world.body().clone();
+    let mut rng = StdRng::seed_from_u64(8);
+    let (mut colliding, mut free) = (0, 0);
+    for _ in 0..400 {
+        let q = random_q(&mut rng);
+        let near = world.nearest(&q).expect("the cell has objects");
+        let c = world.clearance(&q);
+        assert!((near.distance - c).abs() < 1e-12, "{q:?}: {near:?} vs {c}");
+        let spheres = body.spheres_at(&q);
+        let link = body.link_index(&near.contact.link).unwrap();
+        let brute = match near.contact.kind {
+            ContactKind::Object => {
+                let o = scene
+                    .objects
+                    .iter()
+                    .find(|o| o.name == near.contact.other)
+                    .unwrap();
+                spheres
+                    .iter()
+                    .filter(|s| s.link == link)
+                    .map(|s| o.signed_distance(s.center) - s.radius)
+                    .fold(f64::INFINITY, f64::min)
+            }
+            ContactKind::Link => {
+                let other = body.link_index(&near.contact.other).unwrap();
+                let mut d = f64::INFINITY;
+                for a in spheres.iter().filter(|s| s.link == link) {
+                    for b in spheres.iter().filter(|s| s.link == other) {
+                        d = d.min(a.center.distance(b.center) - a.radius - b.radius);
+                    }
+                }
+                d
+            }
+            ref k => panic!("{k:?}"),
+        };
+        assert!(
+            (brute - near.distance).abs() < 1e-9,
+            "{q:?}: {near} but brute force {brute}"
+        );
+        assert_eq!(near.distance > 0.0, world.is_free(&q), "{q:?}: {near}");
+        if near.distance < 0.0 {
+            colliding += 1;
+            assert!(near.to_string().contains("penetration"), "{near}");
+        } else {
+            free += 1;
+        }
+    }
+    assert!(
+        colliding > 40 && free > 40,
+        "colliding {colliding}, free {free}"
+    );
+    assert!(world.nearest(&[f64::NAN; 6]).is_none());
+}
