@@ -18,6 +18,9 @@ pub struct DenseValidator {
     body: RobotBody,
     scene: Scene,
     pairs: Vec<(usize, usize)>,
+    /// `allowed[link][object]`: the scene allows that link to touch that object (looked up
+    /// once here rather than by name for every sphere).
+    allowed: Vec<Vec<bool>>,
 }
 
 impl DenseValidator {
@@ -37,10 +40,21 @@ impl DenseValidator {
                     .any(|(x, y)| (x == na && y == nb) || (x == nb && y == na))
             })
             .collect();
+        let allowed = (0..body.sphere_model().links.len())
+            .map(|l| {
+                let link = body.link_name(l);
+                scene
+                    .objects
+                    .iter()
+                    .map(|o| allowed.iter().any(|(x, n)| x == link && *n == o.name))
+                    .collect()
+            })
+            .collect();
         Ok(DenseValidator {
             body,
             scene: scene.clone(),
             pairs,
+            allowed,
         })
     }
 
@@ -75,16 +89,10 @@ impl DenseValidator {
         }
         let spheres = self.posed(q);
         for s in &spheres {
-            let link = self.body.link_name(s.link);
-            for o in &self.scene.objects {
-                let allowed = self
-                    .scene
-                    .allowed_contacts
-                    .iter()
-                    .any(|(l, n)| l == link && *n == o.name);
+            for (o, &allowed) in self.scene.objects.iter().zip(&self.allowed[s.link]) {
                 if !allowed && o.signed_distance(s.center) - s.radius <= 0.0 {
                     return Some(Contact {
-                        link: link.to_string(),
+                        link: self.body.link_name(s.link).to_string(),
                         other: o.name.clone(),
                         kind: ContactKind::Object,
                     });

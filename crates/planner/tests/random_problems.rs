@@ -114,8 +114,14 @@ fn check_start(start: [f64; 6], goal: Goal, termination: Termination, expected: 
     c.termination = termination;
     let e = plan(&world, &space, Some(&arm), &start, &goal, &c).unwrap_err();
     let text = e.to_string();
-    assert!(text.starts_with(expected), "`{text}` does not start with `{expected}`");
-    assert!(text.contains("narrowest clearance reached: link "), "{text}");
+    assert!(
+        text.starts_with(expected),
+        "`{text}` does not start with `{expected}`"
+    );
+    assert!(
+        text.contains("narrowest clearance reached: link "),
+        "{text}"
+    );
 }
 
 #[test]

@@ -83,6 +83,14 @@ pub struct BenchPlanArgs {
     /// With `--moveit`: every N-th problem of each set, starting with the first.
     #[arg(long, value_name = "N", default_value_t = 1, requires = "moveit")]
     every: usize,
+    /// RRT-Connect range (longest tree edge), radians.
+    #[arg(long, default_value_t = evade_planner::RrtConnect::default().range)]
+    range: f64,
+    /// Grow tree edges lazily, checked at states this many radians apart, and certify only
+    /// the candidate path's edges (RRT-Connect's `resolution`); default: certify every edge
+    /// as it is added. Returned paths are certified either way.
+    #[arg(long, value_name = "RAD")]
+    lazy: Option<f64>,
     /// With `--moveit`: at most N problems of each set.
     #[arg(long, value_name = "N", requires = "moveit")]
     limit: Option<usize>,
@@ -201,6 +209,16 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
     };
     let mut config = PlannerConfig::seeded(a.seed);
     config.termination = Termination::seconds(a.time_limit, u64::MAX);
+    if !(a.range.is_finite() && a.range > 0.0) {
+        bail!("--range {} must be a positive number of radians", a.range);
+    }
+    config.rrt.range = a.range;
+    if let Some(r) = a.lazy {
+        if !(r.is_finite() && r > 0.0) {
+            bail!("--lazy {r} must be a positive number of radians");
+        }
+        config.rrt.resolution = r;
+    }
     if a.repeat == 0 {
         bail!("--repeat must be at least 1");
     }
