@@ -52,8 +52,10 @@
 //! Key design decision: the planner is hand-written rather than bound to OMPL (C++, no Rust
 //! crate) because its hot loop — nearest neighbour over a flat `Vec<[f64; 6]>`, one certified
 //! segment check per tree edge (the collision world's clearance-stepping check costs about
-//! as much as sampling an edge every few centiradians, so nothing is gained by checking
-//! lazily), no allocation per iteration — *is* the product: the planner's own overhead is a
+//! as much as sampling an edge every few centiradians, so in open scenes nothing is gained
+//! by checking lazily; a search still unsolved after 100 samples — a narrow passage, where
+//! most edges end in dead branches — switches to lazy edges certified on candidate paths),
+//! no allocation per iteration — *is* the product: the planner's own overhead is a
 //! few microseconds per problem, so the time goes to collision checks, which a generic
 //! framework's virtual calls and allocations would add to. Time parameterisation stops at
 //! waypoints (rest-to-rest synchronised trapezoids per segment) rather than blending,

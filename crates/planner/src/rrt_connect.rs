@@ -17,7 +17,11 @@
 //! that fails is cut — its child node and every node grown from it are marked dead
 //! (children always have larger indices than their parents, so one forward pass finds them)
 //! — and the search goes on. Either way the returned path is collision-free on its
-//! segments, not only at its vertices.
+//! segments, not only at its vertices. A search that has not found a path after
+//! [`RrtConnect::narrow_after`] samples switches to that lazy scheme with shorter edges
+//! ([`RrtConnect::narrow_range`], [`RrtConnect::narrow_resolution`]): in narrow passages most
+//! certified edges end in a dead branch, and certifying only the candidate paths' edges is
+//! where the time is saved.
 //!
 //! Goals: the preferred goals (closest 2π-equivalents) are tried first; after
 //! [`RrtConnect::ALTERNATIVE_GOAL_DELAY`] iterations the fallback equivalents of
@@ -57,6 +61,19 @@ pub struct RrtConnect {
     /// everything grown from it) — cheaper only with a world whose certified check is much
     /// dearer than a state check. The returned path is always fully certified.
     pub resolution: f64,
+    /// After this many samples without a path the problem is taken to be narrow (a cage, a
+    /// shelf) and the search switches to [`RrtConnect::narrow_range`] and
+    /// [`RrtConnect::narrow_resolution`]: short edges grown lazily, certified when they end
+    /// up on a candidate path (edges certified so far stay certified). `u64::MAX`: never.
+    /// Open problems are solved before the switch (most by the direct segment), so their
+    /// cost is unchanged; on the MotionBenchMaker UR5 cage set the switch cut the median
+    /// planning time several-fold (see the README's planning table).
+    pub narrow_after: u64,
+    /// The range used after [`RrtConnect::narrow_after`] samples, radians.
+    pub narrow_range: f64,
+    /// The lazy edge resolution used after [`RrtConnect::narrow_after`] samples, radians
+    /// (`f64::INFINITY` keeps certifying every edge).
+    pub narrow_resolution: f64,
 }
 
 impl Default for RrtConnect {
@@ -65,6 +82,9 @@ impl Default for RrtConnect {
             range: 1.5,
             seed: 0,
             resolution: f64::INFINITY,
+            narrow_after: 100,
+            narrow_range: 0.75,
+            narrow_resolution: 0.2,
         }
     }
 }
@@ -336,6 +356,12 @@ impl RrtConnect {
                 );
             }
             iteration += 1;
+            let (range, range_sq, resolution) = if iteration > self.narrow_after {
+                let r = self.narrow_range.max(1e-6);
+                (r, r * r, self.narrow_resolution.max(1e-4))
+            } else {
+                (range, range_sq, resolution)
+            };
             let sample = space.sample(&mut rng);
             let (ta, tb) = if a_is_start {
                 (&mut start_tree, &mut goal_tree)
@@ -484,8 +510,8 @@ fn connect<W: ValidityWorld + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::validity::MotionValidator;
     use crate::validity::fixtures::{BoxWorld, wall_world};
+    use crate::validity::{MotionValidator, distance};
 
     fn space() -> JointSpace {
         JointSpace::from_limits(&[[-std::f64::consts::TAU, std::f64::consts::TAU]; 6])
@@ -533,6 +559,49 @@ mod tests {
             for e in p.waypoints.windows(2) {
                 assert!(w.check_motion(&e[0], &e[1]));
             }
+        }
+    }
+
+    /// After the switch to lazy short edges every returned edge is still certified, and the
+    /// search is as deterministic as before.
+    #[test]
+    fn narrow_search_returns_certified_paths() {
+        let w = wall_world();
+        let start = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let goal = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let narrow = |seed: u64| {
+            let rrt = RrtConnect {
+                range: 1.0,
+                seed,
+                narrow_after: 0,
+                narrow_range: 0.3,
+                narrow_resolution: 0.25,
+                ..RrtConnect::default()
+            };
+            let mut stats = RrtStats::default();
+            let s = rrt.solve(
+                &w,
+                &space(),
+                &ProblemDefinition {
+                    start,
+                    goals: vec![goal],
+                    ..ProblemDefinition::default()
+                },
+                Termination::iterations(100_000),
+                &CheckCounter::default(),
+                &mut stats,
+            );
+            (s, stats)
+        };
+        for seed in 0..20 {
+            let (s, stats) = narrow(seed);
+            let p = s.path().unwrap_or_else(|| panic!("seed {seed}: {s:?}"));
+            assert!(stats.iterations > 0, "the wall blocks the direct segment");
+            for e in p.waypoints.windows(2) {
+                assert!(w.check_motion(&e[0], &e[1]), "seed {seed}: {e:?}");
+                assert!(distance(&e[0], &e[1]) <= 0.3 + 1e-9, "seed {seed}: {e:?}");
+            }
+            assert_eq!(narrow(seed).0, s);
         }
     }
 
