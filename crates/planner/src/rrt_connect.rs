@@ -17,7 +17,11 @@
 //! that fails is cut — its child node and every node grown from it are marked dead
 //! (children always have larger indices than their parents, so one forward pass finds them)
 //! — and the search goes on. Either way the returned path is collision-free on its
-//! segments, not only at its vertices.
+//! segments, not only at its vertices. A search that has not found a path after
+//! [`RrtConnect::narrow_after`] samples switches to that lazy scheme with shorter edges
+//! ([`RrtConnect::narrow_range`], [`RrtConnect::narrow_resolution`]): in narrow passages most
+//! certified edges end in a dead branch, and certifying only the candidate paths' edges is
+//! where the time is saved.
 //!
 //! Goals: the preferred goals (closest 2π-equivalents) are tried first; after
 //! [`RrtConnect::ALTERNATIVE_GOAL_DELAY`] iterations the fallback equivalents of
@@ -35,6 +39,7 @@ use evade_kinematics::Joints;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
+use crate::diagnosis::{Obstruction, SearchDiagnosis};
 use crate::problem::{PlanStatus, ProblemDefinition, Termination};
 use crate::trajectory::Path;
 use crate::validity::{CheckCounter, JointSpace, ValidityWorld, distance_squared, interpolate};
@@ -56,6 +61,19 @@ pub struct RrtConnect {
     /// everything grown from it) — cheaper only with a world whose certified check is much
     /// dearer than a state check. The returned path is always fully certified.
     pub resolution: f64,
+    /// After this many samples without a path the problem is taken to be narrow (a cage, a
+    /// shelf) and the search switches to [`RrtConnect::narrow_range`] and
+    /// [`RrtConnect::narrow_resolution`]: short edges grown lazily, certified when they end
+    /// up on a candidate path (edges certified so far stay certified). `u64::MAX`: never.
+    /// Open problems are solved before the switch (most by the direct segment), so their
+    /// cost is unchanged; on the MotionBenchMaker UR5 cage set the switch cut the median
+    /// planning time several-fold (see the README's planning table).
+    pub narrow_after: u64,
+    /// The range used after [`RrtConnect::narrow_after`] samples, radians.
+    pub narrow_range: f64,
+    /// The lazy edge resolution used after [`RrtConnect::narrow_after`] samples, radians
+    /// (`f64::INFINITY` keeps certifying every edge).
+    pub narrow_resolution: f64,
 }
 
 impl Default for RrtConnect {
@@ -64,12 +82,15 @@ impl Default for RrtConnect {
             range: 1.5,
             seed: 0,
             resolution: f64::INFINITY,
+            narrow_after: 100,
+            narrow_range: 0.75,
+            narrow_resolution: 0.2,
         }
     }
 }
 
 /// What one `solve` did, for statistics.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct RrtStats {
     /// Samples drawn.
     pub iterations: u64,
@@ -77,6 +98,9 @@ pub struct RrtStats {
     pub tree_nodes: usize,
     /// Whether the straight start–goal segment solved the problem.
     pub direct: bool,
+    /// After a timeout or the iteration limit: how close the trees came, and where the
+    /// search was narrowest ([`SearchDiagnosis`]).
+    pub diagnosis: Option<Box<SearchDiagnosis>>,
 }
 
 const ROOT: u32 = u32::MAX;
@@ -190,6 +214,16 @@ impl Tree {
         }
     }
 
+    /// The nodes not cut from the tree.
+    fn live_nodes(&self) -> Vec<Joints> {
+        self.nodes
+            .iter()
+            .zip(&self.dead)
+            .filter(|(_, dead)| !**dead)
+            .map(|(q, _)| *q)
+            .collect()
+    }
+
     /// Node `i` and its ancestors up to the root, `i` first.
     fn branch(&self, mut i: usize) -> Vec<Joints> {
         let mut out = Vec::new();
@@ -231,18 +265,21 @@ impl RrtConnect {
         if let Some((i, v, [lo, hi])) = space.violation(&start) {
             return PlanStatus::InvalidStart {
                 reason: limit_reason(i, v, lo, hi),
+                obstruction: None,
             };
         }
         if !counter.is_valid(world, &start) {
+            let (reason, obstruction) = collision_reason(world, &start);
             return PlanStatus::InvalidStart {
-                reason: collision_reason(world, &start),
+                reason,
+                obstruction,
             };
         }
         let mut goals: Vec<Joints> = Vec::with_capacity(problem.goals.len());
-        let mut first_reason: Option<String> = None;
+        let mut first_reason: Option<(String, Option<Obstruction>)> = None;
         for g in &problem.goals {
             if let Some((i, v, [lo, hi])) = space.violation(g) {
-                first_reason.get_or_insert_with(|| limit_reason(i, v, lo, hi));
+                first_reason.get_or_insert_with(|| (limit_reason(i, v, lo, hi), None));
                 continue;
             }
             if counter.is_valid(world, g) {
@@ -252,8 +289,11 @@ impl RrtConnect {
             }
         }
         if goals.is_empty() {
+            let (reason, obstruction) =
+                first_reason.unwrap_or_else(|| ("empty goal set".to_string(), None));
             return PlanStatus::InvalidGoal {
-                reason: first_reason.unwrap_or_else(|| "empty goal set".to_string()),
+                reason,
+                obstruction,
             };
         }
         // Closest goal first: the direct attempts and the goal tree's root order.
@@ -278,17 +318,22 @@ impl RrtConnect {
         let mut a_is_start = true;
         let mut iteration = 0u64;
         loop {
-            if iteration >= termination.max_iterations {
+            let out_of_iterations = iteration >= termination.max_iterations;
+            if out_of_iterations || deadline.is_some_and(|d| Instant::now() >= d) {
                 stats.iterations = iteration;
                 stats.tree_nodes = start_tree.nodes.len() + goal_tree.nodes.len();
-                return PlanStatus::IterationLimit;
-            }
-            if let Some(d) = deadline
-                && Instant::now() >= d
-            {
-                stats.iterations = iteration;
-                stats.tree_nodes = start_tree.nodes.len() + goal_tree.nodes.len();
-                return PlanStatus::Timeout;
+                stats.diagnosis = SearchDiagnosis::of(
+                    world,
+                    &start_tree.live_nodes(),
+                    &goal_tree.live_nodes(),
+                    iteration,
+                )
+                .map(Box::new);
+                return if out_of_iterations {
+                    PlanStatus::IterationLimit
+                } else {
+                    PlanStatus::Timeout
+                };
             }
             if iteration == Self::ALTERNATIVE_GOAL_DELAY && !problem.alternative_goals.is_empty() {
                 let before = goal_tree.nodes.len();
@@ -311,6 +356,12 @@ impl RrtConnect {
                 );
             }
             iteration += 1;
+            let (range, range_sq, resolution) = if iteration > self.narrow_after {
+                let r = self.narrow_range.max(1e-6);
+                (r, r * r, self.narrow_resolution.max(1e-4))
+            } else {
+                (range, range_sq, resolution)
+            };
             let sample = space.sample(&mut rng);
             let (ta, tb) = if a_is_start {
                 (&mut start_tree, &mut goal_tree)
@@ -356,11 +407,27 @@ fn limit_reason(joint: usize, value: f64, lo: f64, hi: f64) -> String {
     )
 }
 
-fn collision_reason<W: ValidityWorld + ?Sized>(world: &W, q: &Joints) -> String {
-    match world.invalid_reason(q) {
+/// Why `q` is invalid: the deepest contact with its penetration when the world can measure
+/// it, else the world's own reason.
+fn collision_reason<W: ValidityWorld + ?Sized>(
+    world: &W,
+    q: &Joints,
+) -> (String, Option<Obstruction>) {
+    if let Some(o) = Obstruction::at(world, q).filter(|o| o.distance_m <= 0.0) {
+        return (
+            format!(
+                "in collision: {}, penetration {:.1} mm",
+                o.pair(),
+                -1e3 * o.distance_m
+            ),
+            Some(o),
+        );
+    }
+    let reason = match world.invalid_reason(q) {
         Some(r) => format!("in collision: {r}"),
         None => "invalid".to_string(),
-    }
+    };
+    (reason, None)
 }
 
 /// One EXTEND step of `tree` towards `target`.
@@ -443,8 +510,8 @@ fn connect<W: ValidityWorld + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::validity::MotionValidator;
     use crate::validity::fixtures::{BoxWorld, wall_world};
+    use crate::validity::{MotionValidator, distance};
 
     fn space() -> JointSpace {
         JointSpace::from_limits(&[[-std::f64::consts::TAU, std::f64::consts::TAU]; 6])
@@ -495,6 +562,49 @@ mod tests {
         }
     }
 
+    /// After the switch to lazy short edges every returned edge is still certified, and the
+    /// search is as deterministic as before.
+    #[test]
+    fn narrow_search_returns_certified_paths() {
+        let w = wall_world();
+        let start = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let goal = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let narrow = |seed: u64| {
+            let rrt = RrtConnect {
+                range: 1.0,
+                seed,
+                narrow_after: 0,
+                narrow_range: 0.3,
+                narrow_resolution: 0.25,
+                ..RrtConnect::default()
+            };
+            let mut stats = RrtStats::default();
+            let s = rrt.solve(
+                &w,
+                &space(),
+                &ProblemDefinition {
+                    start,
+                    goals: vec![goal],
+                    ..ProblemDefinition::default()
+                },
+                Termination::iterations(100_000),
+                &CheckCounter::default(),
+                &mut stats,
+            );
+            (s, stats)
+        };
+        for seed in 0..20 {
+            let (s, stats) = narrow(seed);
+            let p = s.path().unwrap_or_else(|| panic!("seed {seed}: {s:?}"));
+            assert!(stats.iterations > 0, "the wall blocks the direct segment");
+            for e in p.waypoints.windows(2) {
+                assert!(w.check_motion(&e[0], &e[1]), "seed {seed}: {e:?}");
+                assert!(distance(&e[0], &e[1]) <= 0.3 + 1e-9, "seed {seed}: {e:?}");
+            }
+            assert_eq!(narrow(seed).0, s);
+        }
+    }
+
     #[test]
     fn same_seed_same_path_other_seed_other_path() {
         let w = wall_world();
@@ -529,11 +639,11 @@ mod tests {
         let w = wall_world();
         let ok = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         match solve(&w, [0.0; 6], vec![ok], 0) {
-            PlanStatus::InvalidStart { reason } => assert_eq!(reason, "in collision: box 0"),
+            PlanStatus::InvalidStart { reason, .. } => assert_eq!(reason, "in collision: box 0"),
             other => panic!("{other:?}"),
         }
         match solve(&w, [9.0, 0.0, 0.0, 0.0, 0.0, 0.0], vec![ok], 0) {
-            PlanStatus::InvalidStart { reason } => {
+            PlanStatus::InvalidStart { reason, .. } => {
                 assert!(
                     reason.starts_with("outside the joint limits: joint 1 = 9.0000"),
                     "{reason}"
@@ -542,7 +652,7 @@ mod tests {
             other => panic!("{other:?}"),
         }
         match solve(&w, ok, vec![[0.0, 3.0, 0.0, 0.0, 0.0, 0.0]], 0) {
-            PlanStatus::InvalidGoal { reason } => assert_eq!(reason, "in collision: box 1"),
+            PlanStatus::InvalidGoal { reason, .. } => assert_eq!(reason, "in collision: box 1"),
             other => panic!("{other:?}"),
         }
         // A goal enclosed in a box shell cannot be reached: iteration limit.
