@@ -14,6 +14,9 @@
 //!   numbers with errors naming the file; [`write_frame`] writes atomically (temporary
 //!   directory, then rename) and deterministically (a frame read and written again is
 //!   byte-for-byte identical). The format is specified in `FORMAT.md`.
+//! - [`colour`]: sRGB ↔ HSV and [`colour::HsvRange`], the hue/saturation/value boxes that
+//!   known objects' colour models are made of (the dataset draws object colours from them,
+//!   `evade-vision`'s recogniser tests pixels against them).
 //! - [`labels`]: the fixed class ids of every `labels.png` (0 background, 1 obj1 orange
 //!   cylinder, 2 obj2 red cylinder, 3 robot base, 4 rest of the robot, 5 table, 6 wall,
 //!   7 unknown object) and the mapping from scene label strings.
@@ -59,6 +62,7 @@
 
 #![deny(missing_docs)]
 
+pub mod colour;
 pub mod dataset;
 pub mod frame;
 pub mod labels;

@@ -13,7 +13,11 @@
 //!   for speed: packed cell keys without libm, runs of consecutive pixels summed in
 //!   registers, a direct-mapped cache in front of an open-addressing map, rayon over one
 //!   contiguous slice per thread (a 1920 × 1080 frame in about 16 ms on one core).
-//! - [`colour`]: the seed's first recogniser, per-channel colour thresholds.
+//! - [`colour`]: the seed's first recogniser, per-channel colour thresholds (kept as the
+//!   seed's algorithm; the pipeline does not use it).
+//! - [`known`]: the known objects as configuration ([`KnownObject`]: name, class id, shape,
+//!   nominal size with tolerance, a colour model of HSV ranges), their checks, and the
+//!   per-pixel colour-model masks the label-free recogniser starts from.
 //! - [`structure`]: removal of the static cell (table, wall boxes) and of the robot itself
 //!   (its collision spheres at the capture joints, padded).
 //! - [`cluster`]: Euclidean clustering as connected components on the voxel grid.
@@ -48,6 +52,7 @@ pub mod cluster;
 pub mod colour;
 pub mod fit;
 pub mod frame;
+pub mod known;
 pub mod label;
 pub mod memory;
 pub mod obstacle;
@@ -62,10 +67,12 @@ pub use calibrate::{Calibration, CalibrationConfig, ModelSurface, calibrate};
 pub use cloud::{OrganisedCloud, Pinhole, Workspace};
 pub use colour::{ColourObject, ColourTarget, colour_search};
 pub use frame::{PreparedFrame, colour_pinhole, robot_spheres, robot_surfaces, static_boxes};
+pub use evade_camera::colour::{Hsv, HsvRange};
+pub use known::{ColourModel, KnownShape, seed_known_objects};
 pub use label::Class;
 pub use obstacle::{Obstacle, ObstacleLabel, ObstacleSet, ShapeKind, parse_obstacles};
 pub use pipeline::{
-    FrameView, KnownObject, Perception, PerceptionConfig, Recogniser, StageTimings, UnknownShape,
+    ConfigFormat, FrameView, KnownObject, Perception, PerceptionConfig, Recogniser, StageTimings, UnknownShape,
     perceive,
 };
 pub use structure::{Sphere, StaticBox, StructureFilter};

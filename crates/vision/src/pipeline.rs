@@ -28,7 +28,6 @@ use evade_kinematics::Pose;
 use crate::VisionError;
 use crate::cloud::{OrganisedCloud, Pinhole, Workspace, grid_neighbours};
 use crate::cluster::cluster_cells;
-use crate::colour::ColourTarget;
 use crate::fit::{box_with_yaw, fit_upright_cylinder};
 use crate::label::Class;
 use crate::obstacle::{Obstacle, ObstacleLabel, ObstacleSet};
@@ -49,117 +48,55 @@ pub enum UnknownShape {
     Box,
 }
 
-/// An object the pipeline knows by class and colour, fitted as an upright cylinder.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct KnownObject {
-    /// Name in the output.
-    pub label: ObstacleLabel,
-    /// Class id in label images.
-    pub class_id: u8,
-    /// Known radius, metres (`None`: fitted).
-    pub radius: Option<f64>,
-    /// Known height, metres: only used to tell known objects apart by size in the
-    /// label-free recogniser (the reported height is measured).
-    pub height: Option<f64>,
-    /// Colour for the label-free recogniser.
-    pub colour: ColourTarget,
-    /// Fewest points for an instance.
-    pub min_points: usize,
-}
+pub use crate::known::KnownObject;
 
-impl KnownObject {
-    /// The seed's obj1: orange cylinder, radius 8 cm (height 20 cm).
-    pub fn seed_obj1() -> KnownObject {
-        KnownObject {
-            label: ObstacleLabel::Obj1,
-            class_id: Class::Obj1.id(),
-            radius: Some(0.08),
-            height: Some(0.20),
-            colour: ColourTarget::SEED_ORANGE,
-            min_points: 40,
-        }
-    }
-
-    /// The seed's obj2: red (mahogany) cylinder, radius 4 cm (height 8 cm).
-    pub fn seed_obj2() -> KnownObject {
-        KnownObject {
-            label: ObstacleLabel::Obj2,
-            class_id: Class::Obj2.id(),
-            radius: Some(0.04),
-            height: Some(0.08),
-            colour: ColourTarget::SEED_MAHOGANY,
-            min_points: 40,
-        }
-    }
-}
-
-/// The label-free recogniser.
+/// The label-free recogniser: pixels that any known object's colour model holds
+/// ([`crate::known::colour_masks`]) are clustered in 3-D, and each cluster is given, of the
+/// known objects whose colour holds at least `min_colour_share` of its pixels, the one whose
+/// radius and height its measured size matches best (none matching: its points stay unknown
+/// candidates). Colour decides which objects a cluster may be — a red cylinder cannot be the
+/// orange one — and size decides among those whose colours overlap (the seed's orange and
+/// mahogany cylinders have one hue and differ in brightness, which the light changes).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Recogniser {
-    /// The seed's per-channel RGB thresholds ([`KnownObject::colour`]); exact colours only,
-    /// so it breaks under shading.
-    Rgb,
-    /// Shading-invariant: pixels of a saturated hue band (the seed objects are orange and
-    /// mahogany, which differ in brightness, not hue) are clustered in 3-D and each cluster
-    /// is given the known object whose radius and height match its measured size best.
-    HueAndSize {
-        /// Lowest hue, degrees.
-        hue_min: f64,
-        /// Highest hue, degrees.
-        hue_max: f64,
-        /// Lowest HSV saturation (0..1).
-        min_saturation: f64,
-        /// Lowest HSV value (0..255).
-        min_value: f64,
-    },
+#[serde(default, deny_unknown_fields)]
+pub struct Recogniser {
+    /// Smallest share of a cluster's pixels a known object's colour model must hold for the
+    /// cluster to be that object, in (0, 1].
+    pub min_colour_share: f64,
 }
 
 impl Default for Recogniser {
     fn default() -> Self {
-        Recogniser::HueAndSize {
-            hue_min: 5.0,
-            hue_max: 45.0,
-            min_saturation: 0.7,
-            min_value: 25.0,
+        Recogniser {
+            min_colour_share: 0.3,
         }
     }
 }
 
-impl Recogniser {
-    /// Whether a pixel is of the hue band.
-    #[inline]
-    pub fn in_band(&self, px: [u8; 3]) -> bool {
-        let Recogniser::HueAndSize {
-            hue_min,
-            hue_max,
-            min_saturation,
-            min_value,
-        } = *self
-        else {
-            return false;
-        };
-        let (r, g, b) = (px[0] as f64, px[1] as f64, px[2] as f64);
-        let max = r.max(g).max(b);
-        let min = r.min(g).min(b);
-        if max < min_value || max <= 0.0 || (max - min) / max < min_saturation {
-            return false;
+/// The text formats of a perception configuration file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConfigFormat {
+    /// JSON.
+    Json,
+    /// TOML.
+    Toml,
+}
+
+impl ConfigFormat {
+    /// TOML for a `.toml` file, JSON otherwise.
+    pub fn of_path(path: &std::path::Path) -> ConfigFormat {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some(e) if e.eq_ignore_ascii_case("toml") => ConfigFormat::Toml,
+            _ => ConfigFormat::Json,
         }
-        let d = max - min;
-        let hue = if max == r {
-            60.0 * ((g - b) / d).rem_euclid(6.0)
-        } else if max == g {
-            60.0 * ((b - r) / d + 2.0)
-        } else {
-            60.0 * ((r - g) / d + 4.0)
-        };
-        hue >= hue_min && hue <= hue_max
     }
 }
 
-/// Every tunable of the pipeline (metres unless named). `Default` is the seed cell.
+/// Every tunable of the pipeline (metres unless named). `Default` is the seed cell. Read a
+/// file with [`PerceptionConfig::load`] or [`PerceptionConfig::parse`] (missing fields take
+/// their defaults; unknown fields and invalid values are refused, naming them).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PerceptionConfig {
     /// Region of interest in the base frame.
     pub workspace: Workspace,
@@ -200,7 +137,7 @@ pub struct PerceptionConfig {
     pub unknown_shape: UnknownShape,
     /// An object whose lowest point is within this of a table top stands on it.
     pub support_gap: f64,
-    /// The known objects.
+    /// The known objects ([`crate::known`]; default: the seed's two cylinders).
     pub known: Vec<KnownObject>,
     /// How known objects are found without a label image.
     pub recogniser: Recogniser,
@@ -228,7 +165,7 @@ impl Default for PerceptionConfig {
             obstacle_voxel_size: 0.02,
             unknown_shape: UnknownShape::Voxels,
             support_gap: 0.04,
-            known: vec![KnownObject::seed_obj1(), KnownObject::seed_obj2()],
+            known: crate::known::seed_known_objects(),
             recogniser: Recogniser::default(),
             flying_pixel_filter: true,
         }
@@ -236,7 +173,68 @@ impl Default for PerceptionConfig {
 }
 
 impl PerceptionConfig {
-    /// Checks the numbers make sense.
+    /// A configuration from the text of a file: missing fields take their defaults, and the
+    /// result is [validated](PerceptionConfig::validate). Each entry of `known` is read on its
+    /// own, so that an error names it (`known[1] (`obj2`): shape `box` is unknown …`).
+    pub fn parse(text: &str, format: ConfigFormat) -> Result<PerceptionConfig, VisionError> {
+        let bad = |what: String| VisionError::Config(what);
+        let mut value: serde_json::Value = match format {
+            ConfigFormat::Json => {
+                serde_json::from_str(text).map_err(|e| bad(format!("not valid JSON: {e}")))?
+            }
+            ConfigFormat::Toml => {
+                let t: toml::Table =
+                    toml::from_str(text).map_err(|e| bad(format!("not valid TOML: {e}")))?;
+                serde_json::to_value(t).map_err(|e| bad(format!("TOML value: {e}")))?
+            }
+        };
+        let Some(fields) = value.as_object_mut() else {
+            return Err(bad(
+                "a perception configuration is a table (JSON object) of settings".into(),
+            ));
+        };
+        let known = fields.remove("known");
+        let mut config: PerceptionConfig =
+            serde_json::from_value(value).map_err(|e| bad(e.to_string()))?;
+        if let Some(known) = known {
+            let serde_json::Value::Array(entries) = known else {
+                return Err(bad("known: must be a list of known objects".into()));
+            };
+            config.known = entries
+                .into_iter()
+                .enumerate()
+                .map(|(i, entry)| {
+                    let name = entry
+                        .get("name")
+                        .and_then(|n| n.as_str())
+                        .map(|n| format!(" (`{n}`)"))
+                        .unwrap_or_default();
+                    serde_json::from_value::<KnownObject>(entry)
+                        .map_err(|e| bad(format!("known[{i}]{name}: {e}")))
+                })
+                .collect::<Result<_, _>>()?;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// [`PerceptionConfig::parse`] of a file, its format by its extension
+    /// ([`ConfigFormat::of_path`]); errors name the file.
+    pub fn load(path: &std::path::Path) -> Result<PerceptionConfig, VisionError> {
+        let text = std::fs::read_to_string(path).map_err(|source| VisionError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        PerceptionConfig::parse(&text, ConfigFormat::of_path(path))
+            .map_err(|e| VisionError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// The configuration as TOML (what [`PerceptionConfig::parse`] reads back).
+    pub fn to_toml(&self) -> Result<String, VisionError> {
+        toml::to_string(self).map_err(|e| VisionError::Config(format!("as TOML: {e}")))
+    }
+
+    /// Checks the numbers make sense, and the known objects ([`crate::known::validate_known`]).
     pub fn validate(&self) -> Result<(), VisionError> {
         self.workspace.validate()?;
         let positive = [
@@ -266,7 +264,13 @@ impl PerceptionConfig {
                 return Err(VisionError::Config(format!("{name} must be ≥ 0, is {v}")));
             }
         }
-        Ok(())
+        let share = self.recogniser.min_colour_share;
+        if !(share > 0.0 && share <= 1.0) {
+            return Err(VisionError::Config(format!(
+                "recogniser.min_colour_share must lie in (0, 1], is {share}"
+            )));
+        }
+        crate::known::validate_known(&self.known)
     }
 
     /// The table top under a base-frame point whose lowest part is at `z_low`: the highest
@@ -390,18 +394,27 @@ pub fn perceive(
     timings.back_project = secs(t);
 
     let t = Instant::now();
-    let mut classes: Vec<u8> = match (frame.labels, cfg.recogniser) {
+    // Label-free: which known objects' colour models hold each pixel; the pixels any holds
+    // are one list ([`BAND`]), told apart by colour share and size once clustered.
+    let masks: Option<Vec<u8>> = frame
+        .labels
+        .is_none()
+        .then(|| crate::known::colour_masks(frame.rgb, &cfg.known));
+    let mut classes: Vec<u8> = match (frame.labels, &masks) {
         (Some(l), _) => l.to_vec(),
-        (None, Recogniser::Rgb) => colour_classes(frame.rgb, &cfg.known),
-        (None, band) => band_classes(&band, frame.rgb),
+        (None, m) => m
+            .iter()
+            .flatten()
+            .map(|&m| if m != 0 { BAND } else { Class::Background.id() })
+            .collect(),
     };
     timings.segmentation = secs(t);
 
     // Split the valid workspace pixels into known-object pixels and candidates.
     let t = Instant::now();
     let robot_by_label = StructureFilter::new(&[], 0.0, robot_spheres, cfg.robot_label_padding);
-    // With the hue-and-size recogniser all band pixels go to one list, split by size later.
-    let known_ids: Vec<u8> = if frame.labels.is_none() && cfg.recogniser != Recogniser::Rgb {
+    // Label-free, all colour-model pixels go to one list, split by colour and size later.
+    let known_ids: Vec<u8> = if frame.labels.is_none() {
         vec![BAND]
     } else {
         cfg.known.iter().map(|k| k.class_id).collect()
@@ -473,6 +486,7 @@ pub fn perceive(
         structure: &structure,
         viewpoint,
         pixel_angle: 1.0 / frame.camera.fx.max(frame.camera.fy),
+        masks: masks.as_deref(),
         cfg,
     };
     let ctx = &ctx;
@@ -722,56 +736,8 @@ fn cluster_members(
     (members, top)
 }
 
-/// Label-free segmentation: each pixel gets the class of the first known object whose colour
-/// it matches, else background.
-pub fn colour_classes(rgb: &[u8], known: &[KnownObject]) -> Vec<u8> {
-    rgb.par_chunks_exact(3)
-        .map(|p| {
-            let px = [p[0], p[1], p[2]];
-            known
-                .iter()
-                .find(|k| k.colour.matches(px))
-                .map_or(Class::Background.id(), |k| k.class_id)
-        })
-        .collect()
-}
-
-/// Hue-band segmentation: [`BAND`] where [`Recogniser::in_band`], else background. Most
-/// pixels fail on saturation or value alone, which depend only on a pixel's largest and
-/// smallest channel: a 256 × 256 bit table of that test (computed with `in_band`'s own
-/// arithmetic, so the result is the same bit for bit) settles them without floating point.
-fn band_classes(band: &Recogniser, rgb: &[u8]) -> Vec<u8> {
-    let Recogniser::HueAndSize {
-        min_saturation,
-        min_value,
-        ..
-    } = *band
-    else {
-        return vec![Class::Background.id(); rgb.len() / 3];
-    };
-    // One bit per (max, min): 8 KiB, stays in L1.
-    let mut possible = vec![0u64; 256 * 256 / 64];
-    for i in 0..256 * 256 {
-        let (max, min) = ((i >> 8) as f64, (i & 255) as f64);
-        if !(max < min_value || max <= 0.0 || (max - min) / max < min_saturation) {
-            possible[i / 64] |= 1 << (i % 64);
-        }
-    }
-    rgb.par_chunks_exact(3)
-        .map(|p| {
-            let max = p[0].max(p[1]).max(p[2]) as usize;
-            let min = p[0].min(p[1]).min(p[2]) as usize;
-            let i = max << 8 | min;
-            if possible[i / 64] >> (i % 64) & 1 == 1 && band.in_band([p[0], p[1], p[2]]) {
-                BAND
-            } else {
-                Class::Background.id()
-            }
-        })
-        .collect()
-}
-
-/// Pseudo class of hue-band pixels before they are told apart by size.
+/// Pseudo class of pixels some known object's colour model holds, before they are told apart
+/// by colour share and size.
 const BAND: u8 = 255;
 
 /// How far (pixels) a fitted object's class reaches into the pixels next to it that have
@@ -878,6 +844,8 @@ struct FitContext<'a> {
     structure: &'a StructureFilter,
     viewpoint: DVec3,
     pixel_angle: f64,
+    /// Label-free: the known objects whose colour models hold each pixel (bit k: `known[k]`).
+    masks: Option<&'a [u8]>,
     cfg: &'a PerceptionConfig,
 }
 
@@ -986,7 +954,7 @@ impl<'a> FitContext<'a> {
         let nf = fit.points as f64;
         let confidence = nf / (nf + 100.0) * (-(fit.rms / 0.01).powi(2)).exp();
         Some(Obstacle::cylinder(
-            obj.label, fit.center, [0.0; 3], fit.radius, fit.height, fit.points, confidence,
+            obj.label(), fit.center, [0.0; 3], fit.radius, fit.height, fit.points, confidence,
         ))
     }
 
@@ -1074,8 +1042,8 @@ impl<'a> FitContext<'a> {
                     joined.points.extend(b.instance.points);
                     let object = self.class_by_size(&joined, &candidates).unwrap_or(majority);
                     tracing::debug!(
-                        classes = ?[a.object.label.name(), b.object.label.name()],
-                        chosen = object.label.name(),
+                        classes = ?[&a.object.name, &b.object.name],
+                        chosen = %object.name,
                         "interpenetrating fits merged"
                     );
                     if let Some(obstacle) = self.fit(&joined, object, object.radius) {
@@ -1116,8 +1084,8 @@ impl<'a> FitContext<'a> {
             }
             if let Some(obstacle) = self.fit(&f.instance, object, object.radius) {
                 tracing::debug!(
-                    labelled = f.object.label.name(),
-                    chosen = object.label.name(),
+                    labelled = %f.object.name,
+                    chosen = %object.name,
                     width,
                     height,
                     "known object re-classified by its size"
@@ -1157,10 +1125,30 @@ impl<'a> FitContext<'a> {
         class_of_size(size, inst.points.len(), candidates)
     }
 
-    /// Label-free: which known object an instance is, by its visible width (across the view)
-    /// and height, then the fit with that object's radius.
+    /// Label-free: which known object an instance is — of those whose colour model holds at
+    /// least [`Recogniser::min_colour_share`] of its pixels, the one its visible width
+    /// (across the view) and height match best — then the fit with that object's radius.
     fn fit_by_size(&self, inst: &Instance) -> Option<(&'a KnownObject, Obstacle)> {
-        let known: Vec<&'a KnownObject> = self.cfg.known.iter().collect();
+        let known: Vec<&'a KnownObject> = match self.masks {
+            Some(masks) => {
+                let mut held = [0usize; 8];
+                for &i in &inst.pixels {
+                    let m = masks[i as usize];
+                    for (k, n) in held.iter_mut().enumerate() {
+                        *n += usize::from(m >> k & 1);
+                    }
+                }
+                let need = self.cfg.recogniser.min_colour_share * inst.pixels.len() as f64;
+                self.cfg
+                    .known
+                    .iter()
+                    .zip(held)
+                    .filter(|(_, n)| *n as f64 >= need)
+                    .map(|(k, _)| k)
+                    .collect()
+            }
+            None => self.cfg.known.iter().collect(),
+        };
         let obj = self.class_by_size(inst, &known)?;
         self.fit(inst, obj, obj.radius).map(|o| (obj, o))
     }
@@ -1182,7 +1170,7 @@ fn class_of_size<'a>(
         .min_by(|a, b| a.1.total_cmp(&b.1))?
         .0;
     tracing::debug!(
-        label = obj.label.name(),
+        label = %obj.name,
         width,
         height,
         "recognised by size"
@@ -1193,13 +1181,18 @@ fn class_of_size<'a>(
 /// Below this [`size_mismatch`], a measured size matches a known object.
 const SIZE_MATCH: f64 = 0.5;
 
+/// The size tolerance [`SIZE_MATCH`] was chosen for (the seed's objects, ±25 %).
+const SEED_SIZE_TOLERANCE: f64 = 0.25;
+
 /// How far a measured visible width and height are from a known object's diameter and
 /// height: the sum of the squared relative errors (a dimension the object does not know
-/// counts as matching).
+/// counts as matching), in units of the object's tolerance (scaled by
+/// `(SEED_SIZE_TOLERANCE / size_tolerance)²`: at the seed's ±25 % the plain sum).
 fn size_mismatch(k: &KnownObject, width: f64, height: f64) -> f64 {
     let dw = k.radius.map_or(0.0, |r| (width - 2.0 * r) / (2.0 * r));
     let dh = k.height.map_or(0.0, |h| (height - h) / h);
-    dw * dw + dh * dh
+    let scale = SEED_SIZE_TOLERANCE / k.size_tolerance;
+    (dw * dw + dh * dh) * scale * scale
 }
 
 /// How many of `points` lie farther than [`EXPLAIN_MARGIN`] outside `fitted`.
@@ -1275,35 +1268,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn band_table_agrees_with_in_band() {
-        // Every 5th level of each channel (and the extremes): 52³ colours.
-        let levels: Vec<u8> = (0..=255u8).step_by(5).chain([1, 254, 255]).collect();
-        let mut rgb = Vec::new();
-        for &r in &levels {
-            for &g in &levels {
-                for &b in &levels {
-                    rgb.extend([r, g, b]);
-                }
-            }
-        }
-        for band in [
-            Recogniser::default(),
-            Recogniser::HueAndSize {
-                hue_min: 0.0,
-                hue_max: 360.0,
-                min_saturation: 0.0,
-                min_value: 0.0,
-            },
-        ] {
-            let classes = band_classes(&band, &rgb);
-            for (p, c) in rgb.chunks_exact(3).zip(&classes) {
-                assert_eq!(*c == BAND, band.in_band([p[0], p[1], p[2]]), "{p:?}");
-            }
-        }
-        assert!(
-            band_classes(&Recogniser::Rgb, &[1, 2, 3])
-                .iter()
-                .all(|c| *c == Class::Background.id())
-        );
+    fn size_tests_scale_with_the_tolerance() {
+        let seed = KnownObject::seed_obj2();
+        // 30 % wide: a match at the seed's ±25 % (0.09 < 0.5), not at ±5 %.
+        let (w, h) = (0.08 * 1.3, 0.08);
+        assert!((size_mismatch(&seed, w, h) - 0.09).abs() < 1e-12);
+        let strict = KnownObject {
+            size_tolerance: 0.05,
+            ..seed.clone()
+        };
+        assert!(size_mismatch(&strict, w, h) > SIZE_MATCH);
+        assert!(class_of_size((w, h), 100, &[&seed]).is_some());
+        assert!(class_of_size((w, h), 100, &[&strict]).is_none());
+        // Too few points for the object: no match whatever the size.
+        assert!(class_of_size((0.08, 0.08), 10, &[&seed]).is_none());
     }
 }
