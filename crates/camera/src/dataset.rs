@@ -86,6 +86,7 @@ struct DatasetJson<'a> {
     width: u32,
     height: u32,
     noise: bool,
+    randomise: Vec<&'static str>,
     classes: &'a [&'a str],
 }
 
@@ -134,6 +135,7 @@ pub fn generate_dataset(
         width: camera.width,
         height: camera.height,
         noise: params.scenes.noise,
+        randomise: params.scenes.randomise.names(),
         classes: &labels::CLASS_NAMES,
     };
     let text = serde_json::to_string_pretty(&json).unwrap_or_default() + "\n";

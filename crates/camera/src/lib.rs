@@ -29,6 +29,10 @@
 //!   from exactly `evade_geometry::ur_housings`, so picture and collision model agree), the
 //!   default Kinect-v2-like camera 1.75 m in front of the base, the seed's validation scenes 1–3,
 //!   the seeded random scene generator, and [`scenario::Truth`] (`truth.json`).
+//! - [`randomise`]: domain randomisation of the random scenes ([`randomise::Randomisation`]:
+//!   known-object colours across their configured ranges, light, materials, textures, camera
+//!   pose and intrinsics, depth-noise families, distractor clutter), each switch separate,
+//!   seeded.
 //! - [`dataset`]: parallel, resumable generation of labelled datasets (`frame_000000/`, …).
 //! - [`sheet`]: contact sheets (colour | depth | labels) for people to look at.
 //! - [`source`]: [`FrameSource`], the one trait every stream of frames implements (simulated
@@ -66,6 +70,7 @@ pub mod colour;
 pub mod dataset;
 pub mod frame;
 pub mod labels;
+pub mod randomise;
 pub mod render;
 pub mod scenario;
 pub mod sequence;
@@ -79,7 +84,9 @@ pub use frame::{
     CameraInfo, DEFAULT_DEPTH_SCALE, DepthImage, DepthSensor, Distortion, Frame, LabelImage,
     RgbImage, read_frame, write_frame,
 };
-pub use render::{Light, Noise, Primitive, RenderOptions, Solid, render};
+pub use render::{
+    DepthFamily, Light, Materials, Noise, Primitive, RenderOptions, Solid, Textures, render,
+};
 pub use source::{FrameSource, SourceError, TimedFrame};
 
 /// Errors of this crate.

@@ -106,7 +106,9 @@ pub struct Primitive {
     pub class: u8,
 }
 
-/// A directional light plus ambient light. Shade = `ambient + diffuse · max(0, n·l)`.
+/// A directional light plus ambient light, and an optional second (fill) light. Shade =
+/// `ambient + diffuse · max(0, n·l) + fill_diffuse · max(0, n·l₂)`, times the albedo; a
+/// surface's specular highlight (Blinn–Phong, [`RenderOptions::materials`]) adds white on top.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Light {
     /// Direction from the surfaces towards the light, robot base frame (normalised on use).
@@ -115,17 +117,67 @@ pub struct Light {
     pub ambient: f64,
     /// Diffuse (Lambert) term.
     pub diffuse: f64,
+    /// Direction towards the second light, robot base frame.
+    pub fill_direction_in_base: DVec3,
+    /// Diffuse term of the second light (0: none).
+    pub fill_diffuse: f64,
 }
 
 impl Default for Light {
-    /// Light from above, slightly from the camera side and the robot's left.
+    /// Light from above, slightly from the camera side and the robot's left; no second light.
     fn default() -> Self {
         Light {
             direction_in_base: DVec3::new(0.3, 0.6, 1.0),
             ambient: 0.45,
             diffuse: 0.6,
+            fill_direction_in_base: DVec3::new(-0.5, 1.0, 0.5),
+            fill_diffuse: 0.0,
         }
     }
+}
+
+/// Surface materials drawn per primitive from a seed: a Blinn–Phong specular highlight of
+/// strength in `[0, specular]` and exponent in `shininess`, and a diffuse albedo scale in
+/// `diffuse`. Off (`None` in [`RenderOptions::materials`]): every surface matte, as the
+/// albedo says.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Materials {
+    /// Seed of the per-primitive draws.
+    pub seed: u64,
+    /// Largest specular strength (share of full white at the highlight's peak).
+    pub specular: f64,
+    /// Range of the Blinn–Phong exponent.
+    pub shininess: [f64; 2],
+    /// Range of the albedo scale.
+    pub diffuse: [f64; 2],
+}
+
+/// Procedural textures on the static cell (the table's and the wall's surfaces, by class):
+/// per primitive, one of wood grain, value noise, a printed checker or stripes, fixed to the
+/// surface (drawn in its local frame), modulating the albedo. Labels are unaffected.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Textures {
+    /// Seed of the pattern choices and parameters.
+    pub seed: u64,
+    /// Largest modulation of the albedo (0.35: between 0.65 and 1.35 times).
+    pub contrast: f64,
+}
+
+/// The depth sensor's family: how depth goes wrong.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DepthFamily {
+    /// Time of flight (Kinect v2): noise growing with z², flying pixels at depth edges,
+    /// grazing-angle holes ([`Noise`]'s fields).
+    TimeOfFlight,
+    /// Active stereo (RealSense D4xx): depth from a disparity quantised to `subpixel` pixels
+    /// over a `baseline` (metres, the left camera being the reference), holes where the right
+    /// camera cannot see what the left one does (left of foreground edges), no flying pixels.
+    Stereo {
+        /// Baseline between the two imagers, metres.
+        baseline: f64,
+        /// Disparity quantisation step, pixels.
+        subpixel: f64,
+    },
 }
 
 /// The sensor model: what makes a simulated frame look like a Kinect v2's.
@@ -149,6 +201,8 @@ pub struct Noise {
     /// Probability that a depth-edge pixel becomes a flying pixel (a depth between the two
     /// surfaces) or, at a silhouette against nothing, a missing one.
     pub flying: f64,
+    /// How depth goes wrong beyond the noise above.
+    pub family: DepthFamily,
 }
 
 impl Noise {
@@ -163,6 +217,7 @@ impl Noise {
             grazing_cos: 0.08,
             edge_jump: 0.03,
             flying: 0.5,
+            family: DepthFamily::TimeOfFlight,
         }
     }
 }
@@ -180,6 +235,10 @@ pub struct RenderOptions {
     pub max_range: f64,
     /// Colour where no primitive is hit.
     pub background: [u8; 3],
+    /// Per-surface materials (`None`: matte).
+    pub materials: Option<Materials>,
+    /// Procedural textures on the table and the wall (`None`: plain).
+    pub textures: Option<Textures>,
 }
 
 impl RenderOptions {
@@ -199,6 +258,8 @@ impl RenderOptions {
             min_range: 0.5,
             max_range: 4.5,
             background: [38, 40, 46],
+            materials: None,
+            textures: None,
         }
     }
 }
@@ -217,19 +278,42 @@ struct Prepared {
     origin: DVec3,
     /// Light direction in the local frame, normalised.
     light: DVec3,
+    /// Second light's direction in the local frame, normalised.
+    fill: DVec3,
+    /// Specular strength (0: matte) and exponent.
+    specular: (f64, f64),
+    /// Texture of the surface, if it has one.
+    texture: Option<Pattern>,
     /// Screen bounds in normalised coordinates: x min, x max, y min, y max.
     bounds: [f64; 4],
     albedo: [f64; 3],
     class: u8,
 }
 
-fn prepare(base_from_camera: &Pose, light: &Light, p: &Primitive) -> Prepared {
+fn prepare(base_from_camera: &Pose, options: &RenderOptions, index: usize, p: &Primitive) -> Prepared {
+    let light = &options.light;
     let local_from_base = p.base_from_local.inverse();
     let r = local_from_base.rotation * base_from_camera.rotation;
     let origin = local_from_base.transform_point(base_from_camera.translation);
     let light_dir = local_from_base
         .transform_vector(light.direction_in_base)
         .normalize_or_zero();
+    let fill = local_from_base
+        .transform_vector(light.fill_direction_in_base)
+        .normalize_or_zero();
+    let mut albedo = p.color.map(f64::from);
+    let mut specular = (0.0, 1.0);
+    if let Some(m) = &options.materials {
+        let mut rng = PixelRng::new(m.seed, STREAM_MATERIAL, index as u64);
+        let lerp = |[a, b]: [f64; 2], t: f64| a + t * (b - a);
+        specular = (m.specular * rng.uniform(), lerp(m.shininess, rng.uniform()));
+        let scale = lerp(m.diffuse, rng.uniform());
+        albedo = albedo.map(|a| a * scale);
+    }
+    let texture = options
+        .textures
+        .filter(|_| p.class == labels::TABLE || p.class == labels::WALL)
+        .map(|t| Pattern::draw(&t, index));
     // Screen bounds: project the corners of the local bounding box.
     let camera_from_local = base_from_camera.inverse() * p.base_from_local;
     let h = p.solid.local_half_extents();
@@ -271,10 +355,108 @@ fn prepare(base_from_camera: &Pose, light: &Light, p: &Primitive) -> Prepared {
         local_from_camera: [r.x_axis, r.y_axis, r.z_axis],
         origin,
         light: light_dir,
+        fill,
+        specular,
+        texture,
         bounds,
-        albedo: p.color.map(f64::from),
+        albedo,
         class: p.class,
     }
+}
+
+/// One surface's procedural texture ([`Textures`]), in its local frame.
+#[derive(Clone, Copy, Debug)]
+struct Pattern {
+    kind: u8,
+    /// Spatial frequency, cycles per metre (or cell size for the checker).
+    scale: f64,
+    /// Direction of the grain / stripes in the local frame.
+    axis: DVec3,
+    contrast: f64,
+    seed: u64,
+    /// Per-channel tint of the dark parts.
+    tint: [f64; 3],
+}
+
+impl Pattern {
+    fn draw(t: &Textures, index: usize) -> Pattern {
+        let mut rng = PixelRng::new(t.seed, STREAM_TEXTURE, index as u64);
+        let kind = (rng.next_u64() % 4) as u8;
+        let (a, b) = (rng.uniform() * std::f64::consts::TAU, rng.uniform() - 0.5);
+        let axis = DVec3::new(a.cos(), a.sin(), b).normalize_or_zero();
+        let scale = match kind {
+            0 => 8.0 + 30.0 * rng.uniform(),
+            1 => 10.0 + 40.0 * rng.uniform(),
+            2 => 0.03 + 0.09 * rng.uniform(),
+            _ => 5.0 + 20.0 * rng.uniform(),
+        };
+        let contrast = t.contrast * (0.4 + 0.6 * rng.uniform());
+        let tint = [0, 1, 2].map(|_| 0.85 + 0.3 * rng.uniform());
+        Pattern {
+            kind,
+            scale,
+            axis,
+            contrast,
+            seed: rng.next_u64(),
+            tint,
+        }
+    }
+
+    /// The albedo factor per channel at a local point.
+    fn factor(&self, p: DVec3) -> [f64; 3] {
+        let s = self.scale;
+        // In [-1, 1].
+        let f = match self.kind {
+            // Wood grain: rings along the axis, bent by a slow wave.
+            0 => {
+                let x = p.dot(self.axis);
+                let bend = 0.35 * (p.cross(self.axis).length() * 9.0).sin();
+                (std::f64::consts::TAU * (x * s + bend)).sin().powi(3)
+            }
+            // Value noise over two octaves.
+            1 => {
+                0.65 * value_noise(self.seed, p * s) + 0.35 * value_noise(self.seed ^ 1, p * 3.0 * s)
+            }
+            // A printed checker of cell `s` metres.
+            2 => {
+                let c = (p / s).floor();
+                if (c.x + c.y + c.z).rem_euclid(2.0) < 1.0 { 1.0 } else { -1.0 }
+            }
+            // Printed stripes.
+            _ => {
+                if (p.dot(self.axis) * s).rem_euclid(1.0) < 0.5 { 1.0 } else { -1.0 }
+            }
+        };
+        let k = 1.0 + self.contrast * f;
+        if f < 0.0 {
+            self.tint.map(|t| k * t)
+        } else {
+            [k; 3]
+        }
+    }
+}
+
+/// Smooth lattice value noise in [-1, 1] at `p` (unit cells), from a seed.
+fn value_noise(seed: u64, p: DVec3) -> f64 {
+    let c = p.floor();
+    let f = p - c;
+    let smooth = f * f * (DVec3::splat(3.0) - 2.0 * f);
+    let corner = |dx: i64, dy: i64, dz: i64| {
+        let key = ((c.x as i64 + dx) as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ ((c.y as i64 + dy) as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+            ^ ((c.z as i64 + dz) as u64).wrapping_mul(0x1656_67b1_9e37_79f9);
+        (mix64(seed ^ key) >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0
+    };
+    let lerp = |a: f64, b: f64, t: f64| a + t * (b - a);
+    let x00 = lerp(corner(0, 0, 0), corner(1, 0, 0), smooth.x);
+    let x10 = lerp(corner(0, 1, 0), corner(1, 1, 0), smooth.x);
+    let x01 = lerp(corner(0, 0, 1), corner(1, 0, 1), smooth.x);
+    let x11 = lerp(corner(0, 1, 1), corner(1, 1, 1), smooth.x);
+    lerp(
+        lerp(x00, x10, smooth.y),
+        lerp(x01, x11, smooth.y),
+        smooth.z,
+    )
 }
 
 /// Nearest hit of the ray `o + t·d` (local frame) with a solid for `t > T_MIN`: `(t, outward
@@ -484,6 +666,8 @@ impl PixelRng {
 const STREAM_COLOR: u64 = 1;
 const STREAM_DEPTH: u64 = 2;
 const STREAM_FRAME: u64 = 3;
+const STREAM_MATERIAL: u64 = 4;
+const STREAM_TEXTURE: u64 = 5;
 
 // ---------------------------------------------------------------------------------------------
 // The renderer
@@ -520,7 +704,8 @@ pub fn render_with_ids(
     let pose = camera.base_from_camera;
     let prepared: Vec<Prepared> = primitives
         .iter()
-        .map(|p| prepare(&pose, &options.light, p))
+        .enumerate()
+        .map(|(i, p)| prepare(&pose, options, i, p))
         .collect();
 
     // Normalised coordinates of every pixel when there is distortion; otherwise computed.
@@ -647,9 +832,31 @@ pub fn render_with_ids(
                                 } else {
                                     best_t as f32
                                 };
-                                let shade = options.light.ambient
-                                    + options.light.diffuse * n.dot(p.light).max(0.0);
-                                p.albedo.map(|a| a * shade)
+                                let light = &options.light;
+                                let shade = light.ambient
+                                    + light.diffuse * n.dot(p.light).max(0.0)
+                                    + light.fill_diffuse * n.dot(p.fill).max(0.0);
+                                let mut albedo = p.albedo;
+                                if let Some(t) = &p.texture {
+                                    let at = p.origin + d * best_t;
+                                    for (a, k) in albedo.iter_mut().zip(t.factor(at)) {
+                                        *a *= k;
+                                    }
+                                }
+                                let (strength, exponent) = p.specular;
+                                let highlight = if strength > 0.0 {
+                                    let view = -d.normalize_or_zero();
+                                    let half = (view + p.light).normalize_or_zero();
+                                    let lit = n.dot(p.light) > 0.0;
+                                    f64::from(u8::from(lit))
+                                        * 255.0
+                                        * strength
+                                        * light.diffuse
+                                        * n.dot(half).max(0.0).powf(exponent)
+                                } else {
+                                    0.0
+                                };
+                                albedo.map(|a| a * shade + highlight)
                             }
                         };
                         let out = &mut color[3 * pixel..3 * pixel + 3];
@@ -684,7 +891,7 @@ pub fn render_with_ids(
                 let z = f64::from(exact[i]);
                 let reading = match &options.noise {
                     None => z.abs(),
-                    Some(nz) => sensor_depth(nz, &exact, width, height, u, v, z),
+                    Some(nz) => sensor_depth(nz, &exact, width, height, u, v, z, camera.fx),
                 };
                 *out = if reading > 0.0
                     && reading >= options.min_range
@@ -724,8 +931,9 @@ pub fn render_with_ids(
     }
 }
 
-/// The time-of-flight reading of pixel `(u, v)` whose exact depth is `z` (see [`Noise`]);
-/// 0 = no reading.
+/// The sensor's reading of pixel `(u, v)` whose exact depth is `z` (see [`Noise`] and
+/// [`DepthFamily`]; `fx` the focal length in pixels); 0 = no reading.
+#[allow(clippy::too_many_arguments)]
 fn sensor_depth(
     noise: &Noise,
     exact: &[f32],
@@ -734,6 +942,7 @@ fn sensor_depth(
     u: usize,
     v: usize,
     z: f64,
+    fx: f64,
 ) -> f64 {
     if z <= 0.0 {
         return 0.0;
@@ -741,6 +950,9 @@ fn sensor_depth(
     let mut rng = PixelRng::new(noise.seed, STREAM_DEPTH, (v * width + u) as u64);
     if rng.uniform() < noise.dropout {
         return 0.0;
+    }
+    if let DepthFamily::Stereo { baseline, subpixel } = noise.family {
+        return stereo_depth(noise, exact, width, u, v, z, fx * baseline, subpixel, &mut rng);
     }
     // The neighbour with the largest depth jump.
     let mut jump = 0.0;
@@ -773,9 +985,117 @@ fn sensor_depth(
     reading + noise.depth_sigma_at_1m * reading * reading * rng.normal()
 }
 
+/// An active-stereo reading of pixel `(u, v)` at exact depth `z`, the left imager being the
+/// reference and `fb` = focal length × baseline (pixel·metres): a hole where a nearer surface
+/// to the right hides the point from the right imager (its disparity exceeds this one's by
+/// more than their distance in pixels), else the depth of a disparity with sub-pixel noise
+/// quantised to `subpixel` pixels.
+#[allow(clippy::too_many_arguments)]
+fn stereo_depth(
+    noise: &Noise,
+    exact: &[f32],
+    width: usize,
+    u: usize,
+    v: usize,
+    z: f64,
+    fb: f64,
+    subpixel: f64,
+    rng: &mut PixelRng,
+) -> f64 {
+    let disparity = fb / z;
+    let row = &exact[v * width..(v + 1) * width];
+    // A surface k pixels to the right hides this point when its disparity is larger by ≥ k.
+    let reach = (disparity.ceil() as usize).min(width - 1 - u);
+    for k in 1..=reach {
+        let zn = f64::from(row[u + k]).abs();
+        if zn > 0.0 && fb / zn - disparity >= k as f64 {
+            return 0.0;
+        }
+    }
+    // Sub-pixel matching noise, the same σ at 1 m as the time-of-flight model's depth noise.
+    let sigma_px = noise.depth_sigma_at_1m * fb;
+    let measured = disparity + sigma_px * rng.normal();
+    let step = subpixel.max(1e-6);
+    let quantised = (measured / step).round() * step;
+    if quantised <= 0.0 { 0.0 } else { fb / quantised }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stereo_holes_lie_left_of_foreground_edges_and_depth_is_quantised() {
+        // One row: background at 2 m left of column 50, a foreground surface at 1 m from it.
+        let width = 100;
+        let exact: Vec<f32> = (0..width).map(|u| if u < 50 { 2.0 } else { 1.0 }).collect();
+        let (baseline, subpixel, fx) = (0.05, 0.25, 500.0);
+        let noise = Noise {
+            depth_sigma_at_1m: 0.0,
+            dropout: 0.0,
+            family: DepthFamily::Stereo { baseline, subpixel },
+            ..Noise::kinect_v2(1)
+        };
+        let read = |u: usize| sensor_depth(&noise, &exact, width, 1, u, 0, f64::from(exact[u]), fx);
+        // fb (1/1 − 1/2) = 12.5 pixels of the background left of the edge are hidden from
+        // the right imager.
+        for u in 0..50 {
+            let hidden = 50 - u <= 12;
+            assert_eq!(read(u) == 0.0, hidden, "column {u}: {}", read(u));
+        }
+        // Readings are depths of disparities on the sub-pixel grid.
+        let fb = fx * baseline;
+        for u in (0..38).chain(50..width) {
+            let d = fb / read(u);
+            assert!(((d / subpixel) - (d / subpixel).round()).abs() < 1e-9, "{u}: {d}");
+        }
+        // The time-of-flight family never reads a hole there without its noise.
+        let tof = Noise {
+            family: DepthFamily::TimeOfFlight,
+            flying: 0.0,
+            ..noise
+        };
+        assert!((0..width).all(|u| sensor_depth(&tof, &exact, width, 1, u, 0, f64::from(exact[u]), fx) > 0.0));
+    }
+
+    #[test]
+    fn textures_and_materials_change_the_picture_only() {
+        let camera = crate::scenario::default_camera(true).half();
+        let scene = crate::scenario::validation_2();
+        let q = scene.start.expect("start");
+        let prims = crate::scenario::scene_primitives(&scene, &q);
+        let plain = render(&camera, &prims, &RenderOptions::exact());
+        let mut options = RenderOptions::exact();
+        options.textures = Some(Textures {
+            seed: 3,
+            contrast: 0.35,
+        });
+        let textured = render(&camera, &prims, &options);
+        assert_eq!(plain.depth, textured.depth);
+        assert_eq!(plain.labels, textured.labels);
+        // Only table and wall pixels change.
+        let labels = &plain.labels.as_ref().expect("labels").data;
+        let mut changed_static = 0;
+        for (i, &c) in labels.iter().enumerate() {
+            let same = plain.color.data[3 * i..3 * i + 3] == textured.color.data[3 * i..3 * i + 3];
+            if c == labels::TABLE || c == labels::WALL {
+                changed_static += usize::from(!same);
+            } else {
+                assert!(same, "pixel {i} of class {c} changed");
+            }
+        }
+        assert!(changed_static > 1000, "{changed_static}");
+        options.textures = None;
+        options.materials = Some(Materials {
+            seed: 1,
+            specular: 0.35,
+            shininess: [4.0, 80.0],
+            diffuse: [0.8, 1.1],
+        });
+        let shiny = render(&camera, &prims, &options);
+        assert_eq!(plain.depth, shiny.depth);
+        assert_ne!(plain.color, shiny.color);
+    }
 
     fn check_hit(solid: Solid, o: [f64; 3], d: [f64; 3], expected: Option<(f64, [f64; 3])>) {
         let got = intersect(&solid, DVec3::from(o), DVec3::from(d));

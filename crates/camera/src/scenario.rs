@@ -16,7 +16,10 @@ use crate::CameraError;
 use crate::frame::CameraInfo;
 use crate::frame::Frame;
 use crate::labels;
-use crate::render::{Light, Primitive, RenderOptions, Solid, render_with_ids};
+use crate::randomise::{KnownColours, Randomisation};
+use crate::render::{
+    DepthFamily, Light, Materials, Primitive, RenderOptions, Solid, Textures, render_with_ids,
+};
 
 /// Light grey of the arm's link tubes.
 pub const LINK_COLOR: [u8; 3] = [206, 208, 212];
@@ -335,6 +338,10 @@ pub struct RandomSceneParams {
     pub half: bool,
     /// Sensor noise on.
     pub noise: bool,
+    /// Domain randomisation ([`crate::randomise`]; default: none).
+    pub randomise: Randomisation,
+    /// The known objects' colour ranges, for [`Randomisation::colours`].
+    pub known_colours: KnownColours,
 }
 
 impl Default for RandomSceneParams {
@@ -346,6 +353,8 @@ impl Default for RandomSceneParams {
             camera_rotation_jitter: 2f64.to_radians(),
             half: false,
             noise: true,
+            randomise: Randomisation::NONE,
+            known_colours: KnownColours::default(),
         }
     }
 }
@@ -460,13 +469,42 @@ fn random_object(rng: &mut StdRng, index: usize, unknown_probability: f64) -> (O
     (object, footprint)
 }
 
+/// Places `object` (footprint radius `footprint`) on a free spot of the table, by rejection
+/// sampling (50 tries); false when there was none.
+fn place_on_table(
+    rng: &mut StdRng,
+    object: &mut Object,
+    footprint: f64,
+    placed: &mut Vec<(f64, f64, f64)>,
+) -> bool {
+    for _ in 0..50 {
+        let x = rng.random_range(-0.5 + footprint..0.5 - footprint);
+        let y = rng.random_range(footprint..0.75 - footprint);
+        let clear_of_base = (x * x + y * y).sqrt() > footprint + 0.12;
+        let clear_of_others = placed.iter().all(|&(px, py, pr)| {
+            ((x - px).powi(2) + (y - py).powi(2)).sqrt() > pr + footprint + 0.01
+        });
+        if clear_of_base && clear_of_others {
+            object.pose.translation.x = x;
+            object.pose.translation.y = y;
+            placed.push((x, y, footprint));
+            return true;
+        }
+    }
+    false
+}
+
 /// A seeded random cell for segmentation datasets: the seed cell's table and wall, up to
 /// `max_objects` objects (seed cylinders or unknown boxes, spheres, capsules and bottles of
 /// random size and colour) resting on the table without overlapping each other or the robot
-/// base, a random collision-free robot configuration, a random light and a jittered camera.
+/// base, a random collision-free robot configuration, a random light and a jittered camera,
+/// with the domain randomisation `params.randomise` asks for ([`crate::randomise`]).
 /// The same seed always gives the same scene.
 pub fn random_scene(seed: u64, params: &RandomSceneParams) -> SampledScene {
     let mut rng = StdRng::seed_from_u64(seed);
+    // The randomisation's own generator: switches off leave the scene as it was.
+    let mut dr = StdRng::seed_from_u64(crate::render::mix64(seed ^ 0xd0_0a11_5eed_0001));
+    let randomise = params.randomise;
     let mut scene = validation_1();
     scene.start = None;
     scene.goal = None;
@@ -474,20 +512,24 @@ pub fn random_scene(seed: u64, params: &RandomSceneParams) -> SampledScene {
     let mut placed: Vec<(f64, f64, f64)> = Vec::new();
     for index in 0..count {
         let (mut object, footprint) = random_object(&mut rng, index, params.unknown_probability);
-        // Rejection-sample a free spot on the table.
-        for _ in 0..50 {
-            let x = rng.random_range(-0.5 + footprint..0.5 - footprint);
-            let y = rng.random_range(footprint..0.75 - footprint);
-            let clear_of_base = (x * x + y * y).sqrt() > footprint + 0.12;
-            let clear_of_others = placed.iter().all(|&(px, py, pr)| {
-                ((x - px).powi(2) + (y - py).powi(2)).sqrt() > pr + footprint + 0.01
-            });
-            if clear_of_base && clear_of_others {
-                object.pose.translation.x = x;
-                object.pose.translation.y = y;
-                placed.push((x, y, footprint));
+        if place_on_table(&mut rng, &mut object, footprint, &mut placed) {
+            scene.objects.push(object);
+        }
+    }
+    if randomise.colours {
+        for o in &mut scene.objects {
+            let class = labels::class_id(o.label.as_deref(), &o.name);
+            if let Some(c) = params.known_colours.draw(class, &mut dr) {
+                o.color = Some(c);
+            }
+        }
+    }
+    if randomise.clutter {
+        for k in 0..dr.random_range(1..=5) {
+            let (mut object, footprint) = random_object(&mut dr, count + k, 1.0);
+            object.name = format!("distractor_{k}");
+            if place_on_table(&mut dr, &mut object, footprint, &mut placed) {
                 scene.objects.push(object);
-                break;
             }
         }
     }
@@ -523,6 +565,27 @@ pub fn random_scene(seed: u64, params: &RandomSceneParams) -> SampledScene {
         ),
         ambient: rng.random_range(0.3..0.55),
         diffuse: rng.random_range(0.45..0.75),
+        ..Light::default()
+    };
+    let light = if randomise.light {
+        let direction = |rng: &mut StdRng, low: f64| {
+            let azimuth = rng.random_range(-PI..PI);
+            let elevation: f64 = rng.random_range(low..1.5);
+            DVec3::new(
+                elevation.cos() * azimuth.cos(),
+                elevation.cos() * azimuth.sin(),
+                elevation.sin(),
+            )
+        };
+        Light {
+            direction_in_base: direction(&mut dr, 0.1),
+            ambient: dr.random_range(0.12..0.65),
+            diffuse: dr.random_range(0.3..1.0),
+            fill_direction_in_base: direction(&mut dr, -0.3),
+            fill_diffuse: dr.random_range(0.0..0.45),
+        }
+    } else {
+        light
     };
 
     // Jittered camera.
@@ -544,6 +607,25 @@ pub fn random_scene(seed: u64, params: &RandomSceneParams) -> SampledScene {
     if params.half {
         camera = camera.half();
     }
+    if randomise.camera {
+        let (j, a) = (0.03, 2f64.to_radians());
+        let offset = DVec3::new(
+            dr.random_range(-j..=j),
+            dr.random_range(-j..=j),
+            dr.random_range(-j..=j),
+        );
+        let tilt = rotation_from_rpy([
+            dr.random_range(-a..=a),
+            dr.random_range(-a..=a),
+            dr.random_range(-a..=a),
+        ]);
+        let p = camera.base_from_camera;
+        camera.base_from_camera = Pose::new(p.rotation * tilt, p.translation + offset);
+        camera.fx *= dr.random_range(0.96..1.04);
+        camera.fy = camera.fx * dr.random_range(0.995..1.005);
+        camera.cx += dr.random_range(-0.015..0.015) * f64::from(camera.width);
+        camera.cy += dr.random_range(-0.015..0.015) * f64::from(camera.height);
+    }
     let noise_seed = rng.random();
     let mut options = if params.noise {
         RenderOptions::kinect_v2(noise_seed)
@@ -551,6 +633,40 @@ pub fn random_scene(seed: u64, params: &RandomSceneParams) -> SampledScene {
         RenderOptions::exact()
     };
     options.light = light;
+    if randomise.light {
+        let grey = dr.random_range(10.0..120.0);
+        options.background = [0, 1, 2].map(|_| (grey * dr.random_range(0.85..1.15)) as u8);
+    }
+    if randomise.material {
+        options.materials = Some(Materials {
+            seed: dr.random(),
+            specular: 0.35,
+            shininess: [4.0, 80.0],
+            diffuse: [0.8, 1.1],
+        });
+    }
+    if randomise.texture {
+        options.textures = Some(Textures {
+            seed: dr.random(),
+            contrast: 0.35,
+        });
+    }
+    if randomise.depth
+        && let Some(noise) = options.noise.as_mut()
+    {
+        noise.dropout = dr.random_range(0.001..0.01);
+        if dr.random_bool(0.5) {
+            noise.depth_sigma_at_1m *= dr.random_range(0.6..2.0);
+            noise.flying = dr.random_range(0.2..0.9);
+            noise.edge_jump = dr.random_range(0.02..0.05);
+        } else {
+            noise.depth_sigma_at_1m = dr.random_range(0.0005..0.002);
+            noise.family = DepthFamily::Stereo {
+                baseline: dr.random_range(0.04..0.095),
+                subpixel: dr.random_range(0.05..0.2),
+            };
+        }
+    }
     SampledScene {
         scene,
         joints,

@@ -53,17 +53,87 @@ fn perceive_calibrate_and_bench() {
         s(&overlay),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = std::fs::read_to_string(&out).expect("obstacles.json");
-    let set = evade_vision::ObstacleSet::from_json(&text).expect("valid obstacles");
-    let labels: Vec<&str> = set.obstacles.iter().map(|o| o.label.name()).collect();
+    // By default the recogniser of `evade run` and `evade demo`: the shipped CNN with its
+    // refiner and the size check.
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("perceive JSON");
+    assert_eq!(v["recogniser"]["kind"], "cnn", "{v}");
+    assert_eq!(v["recogniser"]["weights"], "shipped", "{v}");
+    assert!(
+        v["recogniser"]["network"]
+            .as_str()
+            .is_some_and(|f| f.starts_with("fnv1a64:")),
+        "{v}"
+    );
+    assert_eq!(
+        v["recogniser"]["refiner"]["trained_for"], v["recogniser"]["network"],
+        "{v}"
+    );
+    assert_eq!(v["recogniser"]["size_check"], true, "{v}");
+    let labels_of = |out: &Path| {
+        let text = std::fs::read_to_string(out).expect("obstacles.json");
+        let set = evade_vision::ObstacleSet::from_json(&text).expect("valid obstacles");
+        set.obstacles
+            .iter()
+            .map(|o| o.label.name())
+            .collect::<Vec<&str>>()
+    };
+    let labels = labels_of(&out);
     for want in ["obj1", "obj2", "unknown"] {
-        assert!(labels.contains(&want), "{want} missing in {labels:?}");
+        assert!(labels.contains(&want), "cnn: {want} missing in {labels:?}");
     }
     assert!(
         std::fs::read(&overlay)
             .expect("overlay")
             .starts_with(b"\x89PNG")
     );
+    // The colour path (the known objects' colour models and sizes) finds the same kinds.
+    let o = evade(&[
+        "perceive",
+        s(&dir),
+        "--joints",
+        &joints,
+        "--recogniser",
+        "colour",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("perceive JSON");
+    assert_eq!(v["recogniser"]["kind"], "colour", "{v}");
+    assert_eq!(v["recogniser"]["known"], serde_json::json!(["obj1", "obj2"]), "{v}");
+    let labels = labels_of(&out);
+    for want in ["obj1", "obj2", "unknown"] {
+        assert!(labels.contains(&want), "colour: {want} missing in {labels:?}");
+    }
+    // No recogniser: nothing is known, everything seen is an unknown obstacle.
+    let o = evade(&[
+        "perceive",
+        s(&dir),
+        "--joints",
+        &joints,
+        "--recogniser",
+        "none",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let labels = labels_of(&out);
+    assert!(
+        !labels.is_empty() && labels.iter().all(|l| *l == "unknown"),
+        "none: {labels:?}"
+    );
+    // Labels and a recogniser contradict each other; CNN flags need the CNN.
+    for extra in [
+        &["--labels", s(&dir.join("labels.png")), "--recogniser", "colour"][..],
+        &["--recogniser", "colour", "--no-size-check"][..],
+    ] {
+        let mut args = vec!["perceive", s(&dir), "--joints", &joints, "--out", s(&out)];
+        args.extend_from_slice(extra);
+        let o = evade(&args);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("--recogniser") || err.contains("--labels"), "{err}");
+    }
 
     // The same with the ground-truth labels as the label image; the pipeline's pixel classes
     // are those labels where it did not decide otherwise.
@@ -81,6 +151,9 @@ fn perceive_calibrate_and_bench() {
         s(&classes),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("perceive JSON");
+    assert_eq!(v["recogniser"]["kind"], "none", "{v}");
+    assert_eq!(v["labels"], "given", "{v}");
     let read = |p: &Path| {
         let bytes = std::fs::read(p).expect("label PNG");
         evade_seg::image::decode_labels_png(&bytes).expect("8-bit labels")
@@ -144,6 +217,21 @@ fn bad_frames_exit_2_with_a_message() {
     assert!(!out.exists());
     let o = evade(&["perceive", s(&dir), "--joints", "1,2,3", "--out", s(&out)]);
     assert_eq!(o.status.code(), Some(2));
+    // A perception configuration with a wrong known object: the file, entry and field named.
+    let config = dir.join("perception.toml");
+    std::fs::write(
+        &config,
+        "[[known]]\nname = \"crate\"\nclass_id = 1\nshape = \"box\"\n\
+         colour = [{ hue = [5.0, 45.0], saturation = [0.7, 1.0], value = [25.0, 255.0] }]\n",
+    )
+    .expect("write config");
+    let o = evade(&["perceive", s(&dir), "--config", s(&config), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    for want in ["perception.toml", "known[0]", "shape `box`"] {
+        assert!(err.contains(want), "`{want}` missing: {err}");
+    }
+    assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -124,3 +124,33 @@ fn fuzz_smoke_obstacle_parser() {
         let _ = parse_obstacles(&input);
     }
 }
+
+#[test]
+fn fuzz_smoke_perception_config_parser() {
+    use evade_vision::{ConfigFormat, PerceptionConfig};
+    let good = PerceptionConfig::default().to_toml().expect("toml");
+    let json = serde_json::to_string(&PerceptionConfig::default()).expect("json");
+    assert!(PerceptionConfig::parse(&good, ConfigFormat::Toml).is_ok());
+    assert!(PerceptionConfig::parse(&json, ConfigFormat::Json).is_ok());
+    let mut rng = StdRng::seed_from_u64(6);
+    for i in 0..1500 {
+        for (text, format) in [(&good, ConfigFormat::Toml), (&json, ConfigFormat::Json)] {
+            let mut input = text.as_bytes().to_vec();
+            match i % 3 {
+                0 => input.truncate(rng.random_range(0..input.len())),
+                1 => {
+                    for _ in 0..rng.random_range(1..8) {
+                        let k = rng.random_range(0..input.len());
+                        input[k] = b"0123456789.-[]{}=,\"x\n "[rng.random_range(0..20)];
+                    }
+                }
+                _ => {
+                    input = (0..rng.random_range(0..200))
+                        .map(|_| rng.random_range(32..127))
+                        .collect()
+                }
+            }
+            let _ = PerceptionConfig::parse(&String::from_utf8_lossy(&input), format);
+        }
+    }
+}

@@ -37,18 +37,32 @@ pub struct FrameArgs {
     /// Default: the joints of the frame's `truth.json` if it has one.
     #[arg(long, value_name = "Q1,..,Q6", allow_hyphen_values = true)]
     pub joints: Option<String>,
-    /// Per-pixel class ids (8-bit PNG, the camera's label ids), e.g. from `evade seg predict`.
-    /// Default: none — the label-free recogniser (colour and size) runs, even when the frame
-    /// directory has a ground-truth `labels.png` (pass it here to use it).
+    /// Per-pixel class ids (8-bit PNG, the camera's label ids), e.g. from `evade seg predict`:
+    /// then no recogniser runs. Default: none — `evade perceive`'s `--recogniser` classifies
+    /// the pixels (the other commands: the label-free one), even when the frame directory has
+    /// a ground-truth `labels.png` (pass it here to use it).
     #[arg(long, value_name = "PNG")]
     pub labels: Option<PathBuf>,
     /// Scene giving the robot and the static cell (table, wall): a built-in name or a scene
     /// file.
     #[arg(long, default_value = "seed-cell")]
     pub scene: String,
-    /// Perception configuration (JSON; missing fields take their defaults).
-    #[arg(long, value_name = "JSON")]
+    /// Perception configuration (JSON, or TOML for a `.toml` file; missing fields take their
+    /// defaults), e.g. the known objects (`known`: name, class id, shape, size, colour).
+    #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+}
+
+/// What classifies a frame's pixels in `evade perceive` before the geometric stages.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PerceiveRecogniser {
+    /// The segmentation network with its boundary refiner and the size check, as `evade run`
+    /// and `evade demo` (the shipped weights unless --weights).
+    Cnn,
+    /// The label-free recogniser: the known objects' colour models, then their sizes.
+    Colour,
+    /// None: nothing is a known object; everything seen is an unknown obstacle.
+    None,
 }
 
 /// `evade perceive`.
@@ -56,6 +70,13 @@ pub struct FrameArgs {
 pub struct PerceiveArgs {
     #[command(flatten)]
     frame: FrameArgs,
+    /// What classifies the pixels (default `cnn`, as `evade run` and `evade demo`); not with
+    /// --labels, which gives the classes.
+    #[arg(long, value_enum, value_name = "cnn|colour|none")]
+    recogniser: Option<PerceiveRecogniser>,
+    /// The network of `--recogniser cnn`.
+    #[command(flatten)]
+    segmenter: crate::cmd::seg::SegmenterArgs,
     /// Output obstacle file.
     #[arg(long, value_name = "JSON")]
     out: PathBuf,
@@ -139,6 +160,8 @@ fn read_input(a: &FrameArgs) -> Result<(Frame, Option<Joints>)> {
 }
 
 fn load(a: &FrameArgs) -> Result<Loaded> {
+    // The configuration first: a wrong one is refused before any frame is read.
+    let mut config = read_config(a.config.as_deref())?;
     let (frame, bag_joints) = read_input(a)?;
     let scene = evade_camera::scenario::load_scene(&a.scene)
         .with_context(|| format!("--scene {}", a.scene))?;
@@ -177,7 +200,6 @@ fn load(a: &FrameArgs) -> Result<Loaded> {
             "no --joints, no truth.json and no joint states in the bag: the self-filter is off, the robot may show up as an obstacle"
         );
     }
-    let mut config = read_config(a.config.as_deref())?;
     if a.config.is_none() {
         let boxes = static_boxes(&scene.objects);
         if !boxes.is_empty() {
@@ -193,14 +215,13 @@ fn load(a: &FrameArgs) -> Result<Loaded> {
     })
 }
 
-/// The perception configuration of `--config` (JSON; missing fields take their defaults), or
-/// the defaults.
+/// The perception configuration of `--config` (JSON, or TOML for `.toml`; missing fields take
+/// their defaults; validated, errors naming the file and the field), or the defaults.
 fn read_config(path: Option<&Path>) -> Result<PerceptionConfig> {
     let Some(p) = path else {
         return Ok(PerceptionConfig::default());
     };
-    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-    serde_json::from_str::<PerceptionConfig>(&text).with_context(|| format!("{}", p.display()))
+    PerceptionConfig::load(p).context("--config")
 }
 
 /// The joints of the frame's `truth.json`, if it has one (a present but invalid one is an
@@ -223,10 +244,110 @@ fn spheres(l: &Loaded) -> Result<Vec<evade_vision::Sphere>> {
     }
 }
 
+/// The recogniser `evade perceive` runs, chosen from its flags before any frame is read.
+enum Chosen {
+    /// `--labels` gave the classes.
+    Labels,
+    Cnn(Box<evade_seg::Segmenter>),
+    Colour,
+    None,
+}
+
+impl Chosen {
+    fn of(a: &PerceiveArgs) -> Result<Chosen> {
+        let seg = &a.segmenter;
+        let cnn_flags = seg.weights.is_some() || seg.refiner.is_some() || seg.no_size_check;
+        if a.frame.labels.is_some() {
+            if a.recogniser.is_some() || cnn_flags {
+                bail!(
+                    "--labels gives the pixel classes, so no recogniser runs: drop --recogniser \
+                     (and --weights, --refiner, --no-size-check), or drop --labels"
+                );
+            }
+            return Ok(Chosen::Labels);
+        }
+        let recogniser = a.recogniser.unwrap_or(PerceiveRecogniser::Cnn);
+        if recogniser != PerceiveRecogniser::Cnn && cnn_flags {
+            bail!("--weights, --refiner and --no-size-check choose the network of --recogniser cnn");
+        }
+        Ok(match recogniser {
+            PerceiveRecogniser::Cnn => Chosen::Cnn(Box::new(seg.segmenter()?)),
+            PerceiveRecogniser::Colour => Chosen::Colour,
+            PerceiveRecogniser::None => Chosen::None,
+        })
+    }
+}
+
+/// The CNN's labels of a loaded frame (with the size check of the configuration's known
+/// objects unless `--no-size-check`), and the seconds they took.
+fn cnn_labels(
+    seg: &evade_seg::Segmenter,
+    size_check: bool,
+    l: &Loaded,
+) -> Result<(Vec<u8>, usize)> {
+    let frame = &l.frame;
+    let depth = match frame.camera.depth_sensor {
+        None => Some(frame.depth.to_metres()),
+        Some(_) if seg.needs_depth() => bail!(
+            "the segmentation network reads depth registered to the colour image; this \
+             frame's depth is on a separate sensor's grid (use --recogniser colour, or register \
+             the depth)"
+        ),
+        Some(_) => None,
+    };
+    let check = size_check.then(|| crate::pipeline::size_check(&l.config));
+    let focal = evade_seg::size::Focal {
+        fx: frame.camera.fx,
+        fy: frame.camera.fy,
+    };
+    let (labels, decisions) = crate::pipeline::segment(
+        seg,
+        check.as_ref().map(|c| (c, focal)),
+        (frame.camera.width as usize, frame.camera.height as usize),
+        &frame.color.data,
+        depth.as_deref(),
+    )?;
+    Ok((labels, decisions.len()))
+}
+
 /// `evade perceive FRAME_DIR --out obstacles.json [--overlay PNG]`.
 pub fn perceive_cmd(a: &PerceiveArgs) -> Result<ExitCode> {
-    let l = load(&a.frame)?;
+    let chosen = Chosen::of(a)?;
+    let mut l = load(&a.frame)?;
     let spheres = spheres(&l)?;
+    let t = Instant::now();
+    let recogniser = match &chosen {
+        Chosen::Labels => json!({
+            "kind": "none",
+            "why": "--labels gave the pixel classes",
+            "labels": a.frame.labels,
+        }),
+        Chosen::Cnn(seg) => {
+            let size_check = !a.segmenter.no_size_check;
+            let (labels, relabelled) = cnn_labels(seg, size_check, &l)?;
+            l.prepared.labels = Some(labels);
+            json!({
+                "kind": "cnn",
+                "weights": a.segmenter.weights.as_ref().map_or("shipped".into(), |p| p.display().to_string()),
+                "network": seg.network_fingerprint(),
+                "refiner": seg.refiner().map(|r| json!({
+                    "file": a.segmenter.refiner.clone().unwrap_or_else(|| "shipped".into()),
+                    "trained_for": r.network(),
+                })),
+                "size_check": size_check,
+                "size_check_regions_relabelled": relabelled,
+                "seconds": t.elapsed().as_secs_f64(),
+            })
+        }
+        Chosen::Colour => json!({
+            "kind": "colour",
+            "known": l.config.known.iter().map(|k| &k.name).collect::<Vec<_>>(),
+        }),
+        Chosen::None => {
+            l.config.known.clear();
+            json!({"kind": "none", "why": "--recogniser none: every obstacle is unknown"})
+        }
+    };
     let p = perceive(&l.prepared.view(), &spheres, &l.config).context("perception")?;
     let json = p.obstacles.to_json();
     evade_vision::overlay::write_atomic(&a.out, format!("{json}\n").as_bytes())
@@ -257,7 +378,8 @@ pub fn perceive_cmd(a: &PerceiveArgs) -> Result<ExitCode> {
         serde_json::to_string_pretty(&json!({
             "out": a.out,
             "obstacles": summary,
-            "labels": if l.prepared.labels.is_some() { "given" } else { "none (colour and size)" },
+            "recogniser": recogniser,
+            "labels": if a.frame.labels.is_some() { "given" } else { "none" },
             "self_filter": l.joints.is_some(),
             "timings_s": p.timings,
         }))?
@@ -411,8 +533,9 @@ pub struct PerceiveEvalArgs {
     /// file.
     #[arg(long, default_value = "seed-cell")]
     scene: String,
-    /// Perception configuration (JSON; missing fields take their defaults).
-    #[arg(long, value_name = "JSON")]
+    /// Perception configuration (JSON, or TOML for a `.toml` file; missing fields take their
+    /// defaults).
+    #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Print JSON (every frame's score) instead of the summary.
     #[arg(long)]

@@ -11,6 +11,7 @@ use clap::{Args, Subcommand};
 use evade_camera::RenderOptions;
 use evade_camera::dataset::{self, DatasetParams, TRUTH_FILE};
 use evade_camera::frame::{self, encode_color_png};
+use evade_camera::randomise::{KnownColours, Randomisation};
 use evade_camera::scenario::{self, RandomSceneParams};
 use evade_camera::sheet::contact_sheet;
 use evade_kinematics::Joints;
@@ -87,6 +88,45 @@ pub struct DatasetArgs {
     /// Frames per second of an `mcap` sequence.
     #[arg(long, default_value_t = 30.0)]
     pub frame_rate: f64,
+    /// Domain randomisation, for training sets: `all` (default), `none` (the unrandomised
+    /// frames: held-out sets, the README's figures), or a comma-separated list of `colours`
+    /// (obj1/obj2 paint across the configured colour ranges), `light` (direction, intensity,
+    /// ambient, a second light, background), `material` (diffuse, specular, shininess),
+    /// `texture` (wood grain, noise, printed patterns on table and wall), `camera` (pose and
+    /// intrinsics jitter), `depth` (time-of-flight or stereo depth errors; needs noise on),
+    /// `clutter` (distractor unknown objects). Seeded by --seed.
+    #[arg(long, default_value = "all", value_name = "LIST", value_parser = parse_randomise)]
+    pub randomise: Randomisation,
+    /// Perception configuration (JSON or TOML) whose known objects' colour ranges the
+    /// `colours` switch draws obj1's and obj2's paint from (default: the seed's, obj1 across
+    /// the oranges, obj2 from red to mahogany).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+fn parse_randomise(text: &str) -> std::result::Result<Randomisation, String> {
+    Randomisation::parse(text)
+}
+
+/// The colour ranges of the known objects of the perception configuration at `path` (the
+/// seed's where it is `None`, and for a class it does not list).
+fn known_colours(path: Option<&std::path::Path>) -> Result<KnownColours> {
+    let mut colours = KnownColours::default();
+    let Some(path) = path else {
+        return Ok(colours);
+    };
+    let config = evade_vision::PerceptionConfig::load(path).context("--config")?;
+    for k in &config.known {
+        let slot = match k.class_id {
+            evade_camera::labels::OBJ1 => &mut colours.obj1,
+            evade_camera::labels::OBJ2 => &mut colours.obj2,
+            _ => continue,
+        };
+        if let Some(ranges) = KnownColours::ranges(&k.colour.ranges) {
+            *slot = ranges;
+        }
+    }
+    Ok(colours)
 }
 
 /// What `evade sim dataset` writes.
@@ -325,6 +365,8 @@ fn dataset_cmd(args: &DatasetArgs) -> Result<ExitCode> {
             max_objects: args.max_objects,
             half: args.half,
             noise: !args.no_noise,
+            randomise: args.randomise,
+            known_colours: known_colours(args.config.as_deref())?,
             ..RandomSceneParams::default()
         },
     };
