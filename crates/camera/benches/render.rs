@@ -1,11 +1,12 @@
 //! Render time of the seed cell (validation 2 at its start configuration) at half (960 × 540)
-//! and full (1920 × 1080) resolution, with the Kinect-v2 sensor model and noise-free.
+//! and full (1920 × 1080) resolution, with the Kinect-v2 sensor model, noise-free, and with
+//! the renderer's randomisation (textures, specular materials, a fill light, stereo depth).
 //! Targets: ≤ 50 ms and ≤ 200 ms on the project's 2-core machine.
 //!
 //! `cargo bench -p evade-camera --bench render`
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use evade_camera::RenderOptions;
+use evade_camera::{DepthFamily, Materials, RenderOptions, Textures};
 use evade_camera::render::render;
 use evade_camera::scenario::{default_camera, scene_primitives, validation_2};
 
@@ -22,6 +23,29 @@ fn bench_render(c: &mut Criterion) {
         });
         group.bench_function(format!("{name}_exact"), |b| {
             b.iter(|| render(&camera, &primitives, &RenderOptions::exact()))
+        });
+        // The costly randomisation switches: textures on table and wall, specular
+        // materials, the stereo depth model.
+        let mut randomised = RenderOptions::kinect_v2(1);
+        randomised.light.fill_diffuse = 0.3;
+        randomised.textures = Some(Textures {
+            seed: 1,
+            contrast: 0.35,
+        });
+        randomised.materials = Some(Materials {
+            seed: 1,
+            specular: 0.35,
+            shininess: [4.0, 80.0],
+            diffuse: [0.8, 1.1],
+        });
+        if let Some(n) = randomised.noise.as_mut() {
+            n.family = DepthFamily::Stereo {
+                baseline: 0.05,
+                subpixel: 0.1,
+            };
+        }
+        group.bench_function(format!("{name}_randomised"), |b| {
+            b.iter(|| render(&camera, &primitives, &randomised))
         });
     }
     group.finish();

@@ -78,6 +78,67 @@ fn dataset_is_resumable() {
         before
     );
     evade_camera::read_frame(&dir.join("frame_000000")).unwrap();
+    // Training sets are domain-randomised by default, and dataset.json says how.
+    let described: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("dataset.json")).unwrap()).unwrap();
+    assert_eq!(
+        described["randomise"],
+        serde_json::json!(["colours", "light", "material", "texture", "camera", "depth", "clutter"])
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `--randomise none` renders the unrandomised frames (those of `evade_camera`'s generator
+/// without randomisation), a list turns on the switches it names, and the known objects'
+/// colour ranges come from `--config`.
+#[test]
+fn dataset_randomisation_switches() {
+    let dir = temp("randomise");
+    let render = |name: &str, extra: &[&str]| {
+        let out = dir.join(name);
+        let o = evade()
+            .args(["sim", "dataset", "--count", "1", "--seed", "5", "--half", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        evade_camera::read_frame(&out.join("frame_000000")).unwrap()
+    };
+    let plain = render("plain", &["--randomise", "none"]);
+    let (expected, _) = evade_camera::dataset::render_frame(
+        &evade_camera::dataset::DatasetParams {
+            count: 1,
+            seed: 5,
+            scenes: evade_camera::scenario::RandomSceneParams {
+                half: true,
+                ..Default::default()
+            },
+        },
+        0,
+    );
+    assert_eq!(plain.color.data, expected.color.data);
+    assert_eq!(plain.depth.data, expected.depth.data);
+    let lit = render("lit", &["--randomise", "light,texture"]);
+    assert_ne!(lit.color.data, plain.color.data);
+    assert_eq!(lit.depth.data, plain.depth.data);
+    assert_eq!(lit.labels, plain.labels);
+    let config = dir.join("perception.toml");
+    std::fs::write(&config, "[[known]]\nname = \"x\"\nclass_id = 2\nshape = \"cone\"\n").unwrap();
+    for (extra, want) in [
+        (vec!["--randomise", "light,fog"], "`fog`"),
+        (vec!["--config", config.to_str().unwrap()], "shape `cone`"),
+    ] {
+        let o = evade()
+            .args(["sim", "dataset", "--count", "1", "--out"])
+            .arg(dir.join("bad"))
+            .args(&extra)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{extra:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{err}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
