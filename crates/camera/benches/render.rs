@@ -6,9 +6,9 @@
 //! `cargo bench -p evade-camera --bench render`
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use evade_camera::{DepthFamily, Materials, RenderOptions, Textures};
 use evade_camera::render::render;
 use evade_camera::scenario::{default_camera, scene_primitives, validation_2};
+use evade_camera::{DepthFamily, Materials, RenderOptions, Textures};
 
 fn bench_render(c: &mut Criterion) {
     let scene = validation_2();

@@ -109,7 +109,11 @@ impl HsvRange {
     /// Width of the hue interval, degrees.
     pub fn hue_width(&self) -> f64 {
         let [from, to] = self.hue;
-        if from <= to { to - from } else { 360.0 - from + to }
+        if from <= to {
+            to - from
+        } else {
+            360.0 - from + to
+        }
     }
 
     /// The hue at `t ∈ [0, 1]` along the interval.
@@ -207,7 +211,12 @@ mod tests {
         assert!(SEED_RED_TO_MAHOGANY_RANGE.contains(mahogany));
         assert!(SEED_RED_TO_MAHOGANY_RANGE.contains(rgb_to_hsv([200, 20, 20])));
         assert!(!SEED_ORANGE_RANGE.contains(rgb_to_hsv([200, 20, 20])));
-        for other in [[40, 160, 60], [40, 80, 190], [176, 150, 112], [214, 212, 202]] {
+        for other in [
+            [40, 160, 60],
+            [40, 80, 190],
+            [176, 150, 112],
+            [214, 212, 202],
+        ] {
             assert!(!SEED_ORANGE_RANGE.contains(rgb_to_hsv(other)), "{other:?}");
             assert!(!SEED_RED_TO_MAHOGANY_RANGE.contains(rgb_to_hsv(other)));
         }
@@ -252,12 +261,48 @@ mod tests {
         let ok = SEED_ORANGE_RANGE;
         assert_eq!(ok.problem(), None);
         let cases = [
-            (HsvRange { hue: [20.0, 20.0], ..ok }, "hue"),
-            (HsvRange { hue: [20.0, 400.0], ..ok }, "hue"),
-            (HsvRange { saturation: [0.9, 0.2], ..ok }, "saturation"),
-            (HsvRange { saturation: [0.0, 2.0], ..ok }, "saturation"),
-            (HsvRange { value: [200.0, 100.0], ..ok }, "value"),
-            (HsvRange { value: [f64::NAN, 100.0], ..ok }, "finite"),
+            (
+                HsvRange {
+                    hue: [20.0, 20.0],
+                    ..ok
+                },
+                "hue",
+            ),
+            (
+                HsvRange {
+                    hue: [20.0, 400.0],
+                    ..ok
+                },
+                "hue",
+            ),
+            (
+                HsvRange {
+                    saturation: [0.9, 0.2],
+                    ..ok
+                },
+                "saturation",
+            ),
+            (
+                HsvRange {
+                    saturation: [0.0, 2.0],
+                    ..ok
+                },
+                "saturation",
+            ),
+            (
+                HsvRange {
+                    value: [200.0, 100.0],
+                    ..ok
+                },
+                "value",
+            ),
+            (
+                HsvRange {
+                    value: [f64::NAN, 100.0],
+                    ..ok
+                },
+                "finite",
+            ),
         ];
         for (range, word) in cases {
             let p = range.problem().expect("a problem");

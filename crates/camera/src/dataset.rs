@@ -50,7 +50,11 @@ pub fn render_frame(
     index: usize,
 ) -> (crate::Frame, crate::scenario::Truth) {
     let seed = frame_seed(params.seed, index);
-    let sampled = random_scene(seed, &params.scenes);
+    let mut sampled = random_scene(seed, &params.scenes);
+    if params.scenes.randomise.camera {
+        // One dataset, one camera: its intrinsics are drawn from the dataset's seed.
+        crate::randomise::jitter_intrinsics(&mut sampled.camera, params.seed);
+    }
     render_scene(
         "random",
         Some(seed),

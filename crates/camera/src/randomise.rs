@@ -8,7 +8,7 @@
 //! | `light` | the main light's direction and intensity, the ambient level, a second (fill) light, the background |
 //! | `material` | per surface: diffuse albedo scale, Blinn–Phong specular strength and shininess |
 //! | `texture` | wood grain, value noise, printed checkers or stripes on the table and the wall |
-//! | `camera` | the camera pose (a further ±3 cm, ±2°) and intrinsics (focal lengths ±4 %, principal point ±1.5 %) |
+//! | `camera` | the camera pose per frame (a further ±3 cm, ±2°) and, per dataset, the intrinsics (focal lengths ±4 %, principal point ±1.5 %: one dataset is one camera, as a bag of it is) |
 //! | `depth` | the depth sensor's family: time of flight with random noise, dropout and flying-pixel rates, or active stereo (baseline 4–9.5 cm, disparity quantisation, occlusion holes); only with sensor noise on |
 //! | `clutter` | 1–5 more unknown objects (distractors) on the table |
 //!
@@ -118,6 +118,18 @@ impl Randomisation {
     pub fn any(&self) -> bool {
         *self != Randomisation::NONE
     }
+}
+
+/// The intrinsics of the camera of a dataset with seed `seed` under [`Randomisation::camera`]:
+/// `camera`'s with the focal lengths scaled by one factor in `[0.96, 1.04]` (their ratio
+/// within ±0.5 %) and the principal point moved by up to 1.5 % of the image size.
+pub fn jitter_intrinsics(camera: &mut crate::CameraInfo, seed: u64) {
+    use rand::SeedableRng;
+    let mut rng = StdRng::seed_from_u64(crate::render::mix64(seed ^ 0x1a7e_c0de_0000_0002));
+    camera.fx *= rng.random_range(0.96..1.04);
+    camera.fy = camera.fx * rng.random_range(0.995..1.005);
+    camera.cx += rng.random_range(-0.015..0.015) * f64::from(camera.width);
+    camera.cy += rng.random_range(-0.015..0.015) * f64::from(camera.height);
 }
 
 /// Most colour ranges per known object.

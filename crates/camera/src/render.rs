@@ -290,7 +290,12 @@ struct Prepared {
     class: u8,
 }
 
-fn prepare(base_from_camera: &Pose, options: &RenderOptions, index: usize, p: &Primitive) -> Prepared {
+fn prepare(
+    base_from_camera: &Pose,
+    options: &RenderOptions,
+    index: usize,
+    p: &Primitive,
+) -> Prepared {
     let light = &options.light;
     let local_from_base = p.base_from_local.inverse();
     let r = local_from_base.rotation * base_from_camera.rotation;
@@ -415,16 +420,25 @@ impl Pattern {
             }
             // Value noise over two octaves.
             1 => {
-                0.65 * value_noise(self.seed, p * s) + 0.35 * value_noise(self.seed ^ 1, p * 3.0 * s)
+                0.65 * value_noise(self.seed, p * s)
+                    + 0.35 * value_noise(self.seed ^ 1, p * 3.0 * s)
             }
             // A printed checker of cell `s` metres.
             2 => {
                 let c = (p / s).floor();
-                if (c.x + c.y + c.z).rem_euclid(2.0) < 1.0 { 1.0 } else { -1.0 }
+                if (c.x + c.y + c.z).rem_euclid(2.0) < 1.0 {
+                    1.0
+                } else {
+                    -1.0
+                }
             }
             // Printed stripes.
             _ => {
-                if (p.dot(self.axis) * s).rem_euclid(1.0) < 0.5 { 1.0 } else { -1.0 }
+                if (p.dot(self.axis) * s).rem_euclid(1.0) < 0.5 {
+                    1.0
+                } else {
+                    -1.0
+                }
             }
         };
         let k = 1.0 + self.contrast * f;
@@ -452,11 +466,7 @@ fn value_noise(seed: u64, p: DVec3) -> f64 {
     let x10 = lerp(corner(0, 1, 0), corner(1, 1, 0), smooth.x);
     let x01 = lerp(corner(0, 0, 1), corner(1, 0, 1), smooth.x);
     let x11 = lerp(corner(0, 1, 1), corner(1, 1, 1), smooth.x);
-    lerp(
-        lerp(x00, x10, smooth.y),
-        lerp(x01, x11, smooth.y),
-        smooth.z,
-    )
+    lerp(lerp(x00, x10, smooth.y), lerp(x01, x11, smooth.y), smooth.z)
 }
 
 /// Nearest hit of the ray `o + t·d` (local frame) with a solid for `t > T_MIN`: `(t, outward
@@ -952,7 +962,17 @@ fn sensor_depth(
         return 0.0;
     }
     if let DepthFamily::Stereo { baseline, subpixel } = noise.family {
-        return stereo_depth(noise, exact, width, u, v, z, fx * baseline, subpixel, &mut rng);
+        return stereo_depth(
+            noise,
+            exact,
+            width,
+            u,
+            v,
+            z,
+            fx * baseline,
+            subpixel,
+            &mut rng,
+        );
     }
     // The neighbour with the largest depth jump.
     let mut jump = 0.0;
@@ -1017,7 +1037,11 @@ fn stereo_depth(
     let measured = disparity + sigma_px * rng.normal();
     let step = subpixel.max(1e-6);
     let quantised = (measured / step).round() * step;
-    if quantised <= 0.0 { 0.0 } else { fb / quantised }
+    if quantised <= 0.0 {
+        0.0
+    } else {
+        fb / quantised
+    }
 }
 
 #[cfg(test)]
@@ -1047,7 +1071,10 @@ mod tests {
         let fb = fx * baseline;
         for u in (0..38).chain(50..width) {
             let d = fb / read(u);
-            assert!(((d / subpixel) - (d / subpixel).round()).abs() < 1e-9, "{u}: {d}");
+            assert!(
+                ((d / subpixel) - (d / subpixel).round()).abs() < 1e-9,
+                "{u}: {d}"
+            );
         }
         // The time-of-flight family never reads a hole there without its noise.
         let tof = Noise {
@@ -1055,7 +1082,16 @@ mod tests {
             flying: 0.0,
             ..noise
         };
-        assert!((0..width).all(|u| sensor_depth(&tof, &exact, width, 1, u, 0, f64::from(exact[u]), fx) > 0.0));
+        assert!((0..width).all(|u| sensor_depth(
+            &tof,
+            &exact,
+            width,
+            1,
+            u,
+            0,
+            f64::from(exact[u]),
+            fx
+        ) > 0.0));
     }
 
     #[test]

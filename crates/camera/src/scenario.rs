@@ -621,10 +621,6 @@ pub fn random_scene(seed: u64, params: &RandomSceneParams) -> SampledScene {
         ]);
         let p = camera.base_from_camera;
         camera.base_from_camera = Pose::new(p.rotation * tilt, p.translation + offset);
-        camera.fx *= dr.random_range(0.96..1.04);
-        camera.fy = camera.fx * dr.random_range(0.995..1.005);
-        camera.cx += dr.random_range(-0.015..0.015) * f64::from(camera.width);
-        camera.cy += dr.random_range(-0.015..0.015) * f64::from(camera.height);
     }
     let noise_seed = rng.random();
     let mut options = if params.noise {

@@ -19,7 +19,14 @@ fn frame(seed: u64, randomise: Randomisation) -> (Frame, Truth) {
     };
     let s = random_scene(seed, &params);
     let camera = s.camera.half();
-    render_scene("random", Some(seed), &s.scene, &s.joints, &camera, &s.options)
+    render_scene(
+        "random",
+        Some(seed),
+        &s.scene,
+        &s.joints,
+        &camera,
+        &s.options,
+    )
 }
 
 fn only(name: &str) -> Randomisation {
@@ -152,4 +159,44 @@ fn colours_are_drawn_from_the_ranges_and_reach_red() {
         }
     }
     assert!(red > 0 && mahogany > 0, "red {red}, mahogany {mahogany}");
+}
+
+#[test]
+fn one_dataset_is_one_camera() {
+    use evade_camera::dataset::{DatasetParams, render_frame};
+    let params = |seed, randomise| DatasetParams {
+        count: 3,
+        seed,
+        scenes: RandomSceneParams {
+            half: true,
+            max_objects: 1,
+            randomise,
+            ..RandomSceneParams::default()
+        },
+    };
+    let intrinsics = |f: &Frame| [f.camera.fx, f.camera.fy, f.camera.cx, f.camera.cy];
+    let jittered = params(4, only("camera"));
+    let plain = params(4, Randomisation::NONE);
+    let (a, _) = render_frame(&jittered, 0);
+    let (b, _) = render_frame(&jittered, 2);
+    let (p, _) = render_frame(&plain, 0);
+    assert_eq!(
+        intrinsics(&a),
+        intrinsics(&b),
+        "frames of one dataset share intrinsics"
+    );
+    assert_ne!(
+        intrinsics(&a),
+        intrinsics(&p),
+        "the camera switch moves the intrinsics"
+    );
+    assert_ne!(a.camera.base_from_camera, b.camera.base_from_camera);
+    let (c, _) = render_frame(&params(5, only("camera")), 0);
+    assert_ne!(
+        intrinsics(&a),
+        intrinsics(&c),
+        "another dataset, another camera"
+    );
+    let rel = a.camera.fx / p.camera.fx;
+    assert!((0.96..=1.04).contains(&rel), "{rel}");
 }

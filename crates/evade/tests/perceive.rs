@@ -100,10 +100,17 @@ fn perceive_calibrate_and_bench() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("perceive JSON");
     assert_eq!(v["recogniser"]["kind"], "colour", "{v}");
-    assert_eq!(v["recogniser"]["known"], serde_json::json!(["obj1", "obj2"]), "{v}");
+    assert_eq!(
+        v["recogniser"]["known"],
+        serde_json::json!(["obj1", "obj2"]),
+        "{v}"
+    );
     let labels = labels_of(&out);
     for want in ["obj1", "obj2", "unknown"] {
-        assert!(labels.contains(&want), "colour: {want} missing in {labels:?}");
+        assert!(
+            labels.contains(&want),
+            "colour: {want} missing in {labels:?}"
+        );
     }
     // No recogniser: nothing is known, everything seen is an unknown obstacle.
     let o = evade(&[
@@ -124,7 +131,12 @@ fn perceive_calibrate_and_bench() {
     );
     // Labels and a recogniser contradict each other; CNN flags need the CNN.
     for extra in [
-        &["--labels", s(&dir.join("labels.png")), "--recogniser", "colour"][..],
+        &[
+            "--labels",
+            s(&dir.join("labels.png")),
+            "--recogniser",
+            "colour",
+        ][..],
         &["--recogniser", "colour", "--no-size-check"][..],
     ] {
         let mut args = vec!["perceive", s(&dir), "--joints", &joints, "--out", s(&out)];
@@ -132,7 +144,10 @@ fn perceive_calibrate_and_bench() {
         let o = evade(&args);
         assert_eq!(o.status.code(), Some(2), "{extra:?}");
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(err.contains("--recogniser") || err.contains("--labels"), "{err}");
+        assert!(
+            err.contains("--recogniser") || err.contains("--labels"),
+            "{err}"
+        );
     }
 
     // The same with the ground-truth labels as the label image; the pipeline's pixel classes
@@ -225,7 +240,14 @@ fn bad_frames_exit_2_with_a_message() {
          colour = [{ hue = [5.0, 45.0], saturation = [0.7, 1.0], value = [25.0, 255.0] }]\n",
     )
     .expect("write config");
-    let o = evade(&["perceive", s(&dir), "--config", s(&config), "--out", s(&out)]);
+    let o = evade(&[
+        "perceive",
+        s(&dir),
+        "--config",
+        s(&config),
+        "--out",
+        s(&out),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     for want in ["perception.toml", "known[0]", "shape `box`"] {

@@ -83,7 +83,9 @@ fn dataset_is_resumable() {
         serde_json::from_slice(&std::fs::read(dir.join("dataset.json")).unwrap()).unwrap();
     assert_eq!(
         described["randomise"],
-        serde_json::json!(["colours", "light", "material", "texture", "camera", "depth", "clutter"])
+        serde_json::json!([
+            "colours", "light", "material", "texture", "camera", "depth", "clutter"
+        ])
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -97,7 +99,9 @@ fn dataset_randomisation_switches() {
     let render = |name: &str, extra: &[&str]| {
         let out = dir.join(name);
         let o = evade()
-            .args(["sim", "dataset", "--count", "1", "--seed", "5", "--half", "--out"])
+            .args([
+                "sim", "dataset", "--count", "1", "--seed", "5", "--half", "--out",
+            ])
             .arg(&out)
             .args(extra)
             .output()
@@ -124,7 +128,11 @@ fn dataset_randomisation_switches() {
     assert_eq!(lit.depth.data, plain.depth.data);
     assert_eq!(lit.labels, plain.labels);
     let config = dir.join("perception.toml");
-    std::fs::write(&config, "[[known]]\nname = \"x\"\nclass_id = 2\nshape = \"cone\"\n").unwrap();
+    std::fs::write(
+        &config,
+        "[[known]]\nname = \"x\"\nclass_id = 2\nshape = \"cone\"\n",
+    )
+    .unwrap();
     for (extra, want) in [
         (vec!["--randomise", "light,fog"], "`fog`"),
         (vec!["--config", config.to_str().unwrap()], "shape `cone`"),

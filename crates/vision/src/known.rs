@@ -345,10 +345,17 @@ mod tests {
         let masks = colour_masks(&rgb, &all);
         for (p, m) in rgb.chunks_exact(3).zip(&masks) {
             for (k, obj) in all.iter().enumerate() {
-                assert_eq!(m >> k & 1 == 1, obj.colour.matches([p[0], p[1], p[2]]), "{p:?}");
+                assert_eq!(
+                    m >> k & 1 == 1,
+                    obj.colour.matches([p[0], p[1], p[2]]),
+                    "{p:?}"
+                );
             }
         }
-        assert!(masks.iter().all(|m| m & 4 != 0), "the full box holds every colour");
+        assert!(
+            masks.iter().all(|m| m & 4 != 0),
+            "the full box holds every colour"
+        );
     }
 
     #[test]
@@ -370,15 +377,27 @@ mod tests {
         let o1 = KnownObject::seed_obj1();
         let o2 = KnownObject::seed_obj2();
         check(
-            vec![o1.clone(), KnownObject { class_id: 1, ..o2.clone() }],
+            vec![
+                o1.clone(),
+                KnownObject {
+                    class_id: 1,
+                    ..o2.clone()
+                },
+            ],
             &["known[1]", "class_id", "already known[0]"],
         );
         check(
-            vec![KnownObject { class_id: 3, ..o1.clone() }],
+            vec![KnownObject {
+                class_id: 3,
+                ..o1.clone()
+            }],
             &["known[0]", "class_id", "`base`"],
         );
         check(
-            vec![KnownObject { class_id: 42, ..o1.clone() }],
+            vec![KnownObject {
+                class_id: 42,
+                ..o1.clone()
+            }],
             &["class_id", "42", "no class of the segmenter"],
         );
         check(
@@ -413,9 +432,21 @@ mod tests {
             &["size_tolerance"],
         );
         check(
-            vec![o1.clone(), KnownObject { name: "obj1".into(), ..o2 }],
+            vec![
+                o1.clone(),
+                KnownObject {
+                    name: "obj1".into(),
+                    ..o2
+                },
+            ],
             &["known[1]", "name"],
         );
-        check(vec![KnownObject { name: " ".into(), ..o1 }], &["name", "empty"]);
+        check(
+            vec![KnownObject {
+                name: " ".into(),
+                ..o1
+            }],
+            &["name", "empty"],
+        );
     }
 }

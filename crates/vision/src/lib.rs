@@ -66,14 +66,14 @@ pub mod voxel;
 pub use calibrate::{Calibration, CalibrationConfig, ModelSurface, calibrate};
 pub use cloud::{OrganisedCloud, Pinhole, Workspace};
 pub use colour::{ColourObject, ColourTarget, colour_search};
-pub use frame::{PreparedFrame, colour_pinhole, robot_spheres, robot_surfaces, static_boxes};
 pub use evade_camera::colour::{Hsv, HsvRange};
+pub use frame::{PreparedFrame, colour_pinhole, robot_spheres, robot_surfaces, static_boxes};
 pub use known::{ColourModel, KnownShape, seed_known_objects};
 pub use label::Class;
 pub use obstacle::{Obstacle, ObstacleLabel, ObstacleSet, ShapeKind, parse_obstacles};
 pub use pipeline::{
-    ConfigFormat, FrameView, KnownObject, Perception, PerceptionConfig, Recogniser, StageTimings, UnknownShape,
-    perceive,
+    ConfigFormat, FrameView, KnownObject, Perception, PerceptionConfig, Recogniser, StageTimings,
+    UnknownShape, perceive,
 };
 pub use structure::{Sphere, StaticBox, StructureFilter};
 pub use voxel::{VoxelCloud, downsample};

@@ -954,7 +954,13 @@ impl<'a> FitContext<'a> {
         let nf = fit.points as f64;
         let confidence = nf / (nf + 100.0) * (-(fit.rms / 0.01).powi(2)).exp();
         Some(Obstacle::cylinder(
-            obj.label(), fit.center, [0.0; 3], fit.radius, fit.height, fit.points, confidence,
+            obj.label(),
+            fit.center,
+            [0.0; 3],
+            fit.radius,
+            fit.height,
+            fit.points,
+            confidence,
         ))
     }
 

@@ -177,7 +177,10 @@ fn configurations_round_trip_through_json_and_toml() {
     let c = PerceptionConfig::parse(text, ConfigFormat::Toml).expect("toml");
     assert_eq!(c.known.len(), 1);
     assert_eq!(c.known[0].label(), ObstacleLabel::Obj2);
-    assert_eq!((c.known[0].size_tolerance, c.known[0].min_points), (0.25, 40));
+    assert_eq!(
+        (c.known[0].size_tolerance, c.known[0].min_points),
+        (0.25, 40)
+    );
     let _: KnownObject = c.known[0].clone();
 }
 
@@ -189,19 +192,29 @@ fn wrong_configurations_name_the_entry_and_the_field() {
              height = 0.2\n{extra}"
         )
     };
-    let colour = "colour = [{ hue = [5.0, 45.0], saturation = [0.7, 1.0], value = [25.0, 255.0] }]\n";
+    let colour =
+        "colour = [{ hue = [5.0, 45.0], saturation = [0.7, 1.0], value = [25.0, 255.0] }]\n";
     let cases: Vec<(String, Vec<&str>)> = vec![
         (
             obj(colour).replace("\"cylinder\"", "\"sphere\""),
-            vec!["known[0]", "`obj1`", "shape `sphere` is unknown", "cylinder"],
+            vec![
+                "known[0]",
+                "`obj1`",
+                "shape `sphere` is unknown",
+                "cylinder",
+            ],
         ),
         (obj("colour = []\n"), vec!["known[0]", "colour", "empty"]),
         (
-            obj("colour = [{ hue = [5.0, 45.0], saturation = [0.9, 0.2], value = [25.0, 255.0] }]\n"),
+            obj(
+                "colour = [{ hue = [5.0, 45.0], saturation = [0.9, 0.2], value = [25.0, 255.0] }]\n",
+            ),
             vec!["known[0]", "colour", "saturation", "empty"],
         ),
         (
-            obj("colour = [{ hue = [20.0, 20.0], saturation = [0.7, 1.0], value = [25.0, 255.0] }]\n"),
+            obj(
+                "colour = [{ hue = [20.0, 20.0], saturation = [0.7, 1.0], value = [25.0, 255.0] }]\n",
+            ),
             vec!["colour", "hue", "empty"],
         ),
         (
@@ -225,7 +238,10 @@ fn wrong_configurations_name_the_entry_and_the_field() {
             obj(colour).replace("height = 0.2", "height = -0.2"),
             vec!["known[0]", "height", "positive"],
         ),
-        ("voxel_sise = 0.02\n".into(), vec!["unknown field `voxel_sise`"]),
+        (
+            "voxel_sise = 0.02\n".into(),
+            vec!["unknown field `voxel_sise`"],
+        ),
         ("known = 3\n".into(), vec!["known", "list"]),
         (
             "[recogniser]\nmin_colour_share = 0.0\n".into(),
@@ -252,10 +268,17 @@ fn load_names_the_file() {
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("perception.toml");
     std::fs::write(&path, "[[known]]\nname = \"x\"\n").expect("write");
-    let e = PerceptionConfig::load(&path).expect_err("incomplete").to_string();
-    assert!(e.contains("perception.toml") && e.contains("known[0]"), "{e}");
+    let e = PerceptionConfig::load(&path)
+        .expect_err("incomplete")
+        .to_string();
+    assert!(
+        e.contains("perception.toml") && e.contains("known[0]"),
+        "{e}"
+    );
     let missing = dir.join("nope.json");
-    let e = PerceptionConfig::load(&missing).expect_err("missing").to_string();
+    let e = PerceptionConfig::load(&missing)
+        .expect_err("missing")
+        .to_string();
     assert!(e.contains("nope.json"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -268,7 +268,9 @@ impl Chosen {
         }
         let recogniser = a.recogniser.unwrap_or(PerceiveRecogniser::Cnn);
         if recogniser != PerceiveRecogniser::Cnn && cnn_flags {
-            bail!("--weights, --refiner and --no-size-check choose the network of --recogniser cnn");
+            bail!(
+                "--weights, --refiner and --no-size-check choose the network of --recogniser cnn"
+            );
         }
         Ok(match recogniser {
             PerceiveRecogniser::Cnn => Chosen::Cnn(Box::new(seg.segmenter()?)),
