@@ -2,7 +2,7 @@
 //! obstacles in the robot base frame out.
 //!
 //! Stages: back-project → transform into the base frame → segmentation (the label image if
-//! given, else colour search) → crop and voxel-downsample what is not a known object →
+//! given, else the known objects' colour models, [`crate::known`]) → crop and voxel-downsample what is not a known object →
 //! structure filter (static cell, robot at its joints) → known objects fitted from their own
 //! pixels → Euclidean clustering of the rest → shadow volumes of the unknown clusters (and of
 //! their continuations behind whatever hides part of them).
