@@ -50,7 +50,11 @@ pub fn render_frame(
     index: usize,
 ) -> (crate::Frame, crate::scenario::Truth) {
     let seed = frame_seed(params.seed, index);
-    let sampled = random_scene(seed, &params.scenes);
+    let mut sampled = random_scene(seed, &params.scenes);
+    if params.scenes.randomise.camera {
+        // One dataset, one camera: its intrinsics are drawn from the dataset's seed.
+        crate::randomise::jitter_intrinsics(&mut sampled.camera, params.seed);
+    }
     render_scene(
         "random",
         Some(seed),
@@ -86,6 +90,7 @@ struct DatasetJson<'a> {
     width: u32,
     height: u32,
     noise: bool,
+    randomise: Vec<&'static str>,
     classes: &'a [&'a str],
 }
 
@@ -134,6 +139,7 @@ pub fn generate_dataset(
         width: camera.width,
         height: camera.height,
         noise: params.scenes.noise,
+        randomise: params.scenes.randomise.names(),
         classes: &labels::CLASS_NAMES,
     };
     let text = serde_json::to_string_pretty(&json).unwrap_or_default() + "\n";

@@ -14,6 +14,9 @@
 //!   numbers with errors naming the file; [`write_frame`] writes atomically (temporary
 //!   directory, then rename) and deterministically (a frame read and written again is
 //!   byte-for-byte identical). The format is specified in `FORMAT.md`.
+//! - [`colour`]: sRGB ↔ HSV and [`colour::HsvRange`], the hue/saturation/value boxes that
+//!   known objects' colour models are made of (the dataset draws object colours from them,
+//!   `evade-vision`'s recogniser tests pixels against them).
 //! - [`labels`]: the fixed class ids of every `labels.png` (0 background, 1 obj1 orange
 //!   cylinder, 2 obj2 red cylinder, 3 robot base, 4 rest of the robot, 5 table, 6 wall,
 //!   7 unknown object) and the mapping from scene label strings.
@@ -26,6 +29,10 @@
 //!   from exactly `evade_geometry::ur_housings`, so picture and collision model agree), the
 //!   default Kinect-v2-like camera 1.75 m in front of the base, the seed's validation scenes 1–3,
 //!   the seeded random scene generator, and [`scenario::Truth`] (`truth.json`).
+//! - [`randomise`]: domain randomisation of the random scenes ([`randomise::Randomisation`]:
+//!   known-object colours across their configured ranges, light, materials, textures, camera
+//!   pose and intrinsics, depth-noise families, distractor clutter), each switch separate,
+//!   seeded.
 //! - [`dataset`]: parallel, resumable generation of labelled datasets (`frame_000000/`, …).
 //! - [`sheet`]: contact sheets (colour | depth | labels) for people to look at.
 //! - [`source`]: [`FrameSource`], the one trait every stream of frames implements (simulated
@@ -59,9 +66,11 @@
 
 #![deny(missing_docs)]
 
+pub mod colour;
 pub mod dataset;
 pub mod frame;
 pub mod labels;
+pub mod randomise;
 pub mod render;
 pub mod scenario;
 pub mod sequence;
@@ -75,7 +84,9 @@ pub use frame::{
     CameraInfo, DEFAULT_DEPTH_SCALE, DepthImage, DepthSensor, Distortion, Frame, LabelImage,
     RgbImage, read_frame, write_frame,
 };
-pub use render::{Light, Noise, Primitive, RenderOptions, Solid, render};
+pub use render::{
+    DepthFamily, Light, Materials, Noise, Primitive, RenderOptions, Solid, Textures, render,
+};
 pub use source::{FrameSource, SourceError, TimedFrame};
 
 /// Errors of this crate.
