@@ -7,11 +7,7 @@ use evade_camera::scenario::validation_1;
 use evade_camera::sim_source::ScriptedObject;
 use evade_geometry::{Object, Shape};
 use evade_kinematics::Pose;
-use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
-use evade_live::stages::{self, MotionConfig};
 use evade_live::{Ending, EventKind};
-use evade_planner::Goal;
-use evade_vision::memory::{MemoryConfig, SceneMemory};
 use glam::DVec3;
 
 /// The demo's scene 4 event: a box put down on the remaining path while the arm moves. The
@@ -19,51 +15,16 @@ use glam::DVec3;
 /// the camera sees it from a scripted time on. The loop stops, replans from rest, finishes.
 #[test]
 fn a_box_put_on_the_path_mid_motion_stops_replans_and_finishes() {
-    let truth = validation_1();
-    let start = truth.start.unwrap();
-    let goal = truth.goal.unwrap();
-    let camera = test_camera();
-    let motion = MotionConfig::default();
-    // The first plan on a one-shot frame, and the box placed on it (the demo's placement).
-    let arm = evade_kinematics::Arm::new(truth.robot.model.clone(), truth.robot.tcp);
-    let body = evade_geometry::RobotBody::from_spec(&truth.robot).unwrap();
-    let eyes = Eyes::new(&truth, &camera, &body, None, motion.padding);
-    let mut memory = SceneMemory::new(MemoryConfig::default());
-    let first = eyes.look("first", 1, &truth, &start, &mut memory).unwrap();
-    let planned =
-        stages::plan_motion(&first.world, &arm, &start, &Goal::Joints(goal), &motion).unwrap();
-    let placement = Placement {
-        eyes: &eyes,
-        arm: &arm,
-        motion: &motion,
-        seed: 1,
-        memory: &memory,
-    };
-    let object = placement
-        .place(&planned.trajectory.q)
-        .expect("a place for the box");
-    let mut physical = truth.clone();
-    physical.objects.push(object.clone());
-    let mut rig = rig(&physical);
-    // Seen from shortly after the motion starts (two frames and a validation in).
-    let appear = 0.3 + planned.trajectory.duration() * APPEAR_FRACTION;
-    let script = vec![ScriptedObject {
-        object,
-        appear_s: appear,
-        leave_s: None,
-        velocity: DVec3::ZERO,
-    }];
-    let mut cam = camera_of(&rig, &truth, script, 15.0);
+    let scene = box_on_path();
+    let mut rig = rig(&scene.physical);
+    let mut cam = camera(&rig, &scene.truth, scene.script.clone(), 15.0);
     let outcome = run(
         &mut rig,
-        &truth,
+        &scene.truth,
         &mut cam,
-        goal,
+        scene.goal,
         &test_config(),
-        Some((
-            planned.trajectory.clone(),
-            planned.plan.path.waypoints.clone(),
-        )),
+        Some(scene.first.clone()),
     );
     drop(cam);
     let collisions = rig.handle.controller().collisions();
@@ -85,15 +46,6 @@ fn a_box_put_on_the_path_mid_motion_stops_replans_and_finishes() {
     assert!(outcome.sent.len() >= 2, "no replan");
     assert_eq!(collisions, 0);
     rig.handle.stop();
-}
-
-fn camera_of(
-    rig: &Rig,
-    cell: &evade_geometry::Scene,
-    script: Vec<ScriptedObject>,
-    rate: f64,
-) -> evade_camera::sim_source::SimCamera {
-    camera(rig, cell, script, rate)
 }
 
 /// A forearm-sized cylinder (r 4.5 cm, 30 cm) crossing the cell on a seeded random line at
@@ -155,7 +107,7 @@ fn a_moving_forearm_never_touches_the_moving_arm() {
         }];
         let mut rig = rig(&cell);
         let contacts = ScriptContacts::start(&rig, &cell, script.clone());
-        let mut cam = camera_of(&rig, &cell, script, 15.0);
+        let mut cam = camera(&rig, &cell, script, 15.0);
         let outcome = run(&mut rig, &cell, &mut cam, goal, &test_config(), None);
         // Let the object finish its crossing past an arm at rest.
         while rig.clock.now() < leave_s {
@@ -270,7 +222,7 @@ fn camera_faults_are_counted_and_a_stall_stops_the_arm() {
     let cell = validation_1();
     let goal = cell.goal.unwrap();
     let mut rig = rig(&cell);
-    let cam = camera_of(&rig, &cell, vec![], 10.0);
+    let cam = camera(&rig, &cell, vec![], 10.0);
     let mut faulty = Faulty {
         inner: cam,
         delivered: 0,

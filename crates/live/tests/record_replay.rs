@@ -25,15 +25,8 @@ mod common;
 
 use common::*;
 use evade_bag::{Bag, BagOptions, BagSource, Playback, json_messages, schema};
-use evade_camera::scenario::validation_1;
-use evade_camera::sim_source::ScriptedObject;
 use evade_live::record::{RecordOptions, Recorder};
-use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
-use evade_live::stages::{self, MotionConfig};
 use evade_live::{Ending, EventKind, GiveUp, OnLoopClock, Rebase};
-use evade_planner::Goal;
-use evade_vision::memory::{MemoryConfig, SceneMemory};
-use glam::DVec3;
 use serde_json::Value;
 
 /// The obstacles of a recorded `/evade/obstacles` message without the tracked speeds.
@@ -109,43 +102,14 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
     let replayed = dir.join("replay.mcap");
 
     // The run of the scene-4 test: a first plan on a one-shot frame, a box placed on it.
-    let truth = validation_1();
-    let start = truth.start.unwrap();
-    let goal = truth.goal.unwrap();
-    let test_cam = test_camera();
-    let motion = MotionConfig::default();
-    let arm = evade_kinematics::Arm::new(truth.robot.model.clone(), truth.robot.tcp);
-    let body = evade_geometry::RobotBody::from_spec(&truth.robot).unwrap();
-    let eyes = Eyes::new(&truth, &test_cam, &body, None, motion.padding);
-    let mut memory = SceneMemory::new(MemoryConfig::default());
-    let look = eyes.look("first", 1, &truth, &start, &mut memory).unwrap();
-    let planned =
-        stages::plan_motion(&look.world, &arm, &start, &Goal::Joints(goal), &motion).unwrap();
-    let placement = Placement {
-        eyes: &eyes,
-        arm: &arm,
-        motion: &motion,
-        seed: 1,
-        memory: &memory,
-    };
-    let object = placement
-        .place(&planned.trajectory.q)
-        .expect("a place for the box");
-    let mut physical = truth.clone();
-    physical.objects.push(object.clone());
-    let first = (
-        planned.trajectory.clone(),
-        planned.plan.path.waypoints.clone(),
-    );
-
+    let BoxOnPath {
+        truth,
+        physical,
+        script,
+        first,
+        goal,
+    } = box_on_path();
     let mut rec_rig = common::rig(&physical);
-    let appear = 0.3 + planned.trajectory.duration() * APPEAR_FRACTION;
-    let script = vec![ScriptedObject {
-        object,
-        appear_s: appear,
-        leave_s: None,
-        velocity: DVec3::ZERO,
-    }];
     let mut cam = camera(&rec_rig, &truth, script, 15.0);
     let recorder = Recorder::start(&recorded, rec_rig.clock, RecordOptions::default()).unwrap();
     let outcome = run_observed(
@@ -186,7 +150,7 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
     // The bag: frames with joints at every frame, evade's topics.
     let bag = Bag::open(&recorded, &BagOptions::default()).unwrap();
     // The camera reads back exactly (intrinsics, and the pose through /tf_static).
-    assert_eq!(bag.frame(0).unwrap().frame.camera, test_cam);
+    assert_eq!(bag.frame(0).unwrap().frame.camera, test_camera());
     assert_eq!(bag.frames().len() as u64, outcome.counters.used);
     assert!(bag.has_joints());
     let worlds = json_messages(&recorded, schema::OBSTACLES_TOPIC).unwrap();

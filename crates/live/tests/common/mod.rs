@@ -185,3 +185,65 @@ impl ScriptContacts {
         *self.counts.lock().unwrap()
     }
 }
+
+/// The demo's scene 4 event set up: validation 1, the first plan on a one-shot frame, and the
+/// box the demo's placement puts on that plan (`physical`: the cell with the box, for the
+/// simulator's ground truth), seen from shortly after the motion starts.
+pub struct BoxOnPath {
+    /// The cell without the box (what the loop is told).
+    pub truth: Scene,
+    /// The cell with the box (the simulator's ground truth).
+    pub physical: Scene,
+    /// The box, appearing at `appear_s` (script time, s).
+    pub script: Vec<ScriptedObject>,
+    /// The first plan's trajectory and waypoints.
+    pub first: (Trajectory, Vec<Joints>),
+    /// The goal.
+    pub goal: Joints,
+}
+
+/// Builds [`BoxOnPath`].
+pub fn box_on_path() -> BoxOnPath {
+    use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
+    use evade_vision::memory::{MemoryConfig, SceneMemory};
+    let truth = evade_camera::scenario::validation_1();
+    let start = truth.start.expect("validation 1 has a start");
+    let goal = truth.goal.expect("validation 1 has a goal");
+    let motion = MotionConfig::default();
+    let arm = Arm::new(truth.robot.model.clone(), truth.robot.tcp);
+    let body = RobotBody::from_spec(&truth.robot).expect("the UR3 body");
+    let camera = test_camera();
+    let eyes = Eyes::new(&truth, &camera, &body, None, motion.padding);
+    let mut memory = SceneMemory::new(MemoryConfig::default());
+    let look = eyes
+        .look("first", 1, &truth, &start, &mut memory)
+        .expect("the first look");
+    let planned =
+        evade_live::stages::plan_motion(&look.world, &arm, &start, &Goal::Joints(goal), &motion)
+            .expect("the first plan");
+    let placement = Placement {
+        eyes: &eyes,
+        arm: &arm,
+        motion: &motion,
+        seed: 1,
+        memory: &memory,
+    };
+    let object = placement
+        .place(&planned.trajectory.q)
+        .expect("a place for the box");
+    let mut physical = truth.clone();
+    physical.objects.push(object.clone());
+    let appear_s = 0.3 + planned.trajectory.duration() * APPEAR_FRACTION;
+    BoxOnPath {
+        truth,
+        physical,
+        script: vec![ScriptedObject {
+            object,
+            appear_s,
+            leave_s: None,
+            velocity: glam::DVec3::ZERO,
+        }],
+        first: (planned.trajectory, planned.plan.path.waypoints),
+        goal,
+    }
+}
