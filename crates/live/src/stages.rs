@@ -139,6 +139,38 @@ pub fn perceive(
     )
 }
 
+/// [`segment`] of a whole frame: depth on the colour grid is the network's input (a depth
+/// network) and the size check's, with the frame's focal length. A depth network refuses a
+/// frame whose depth is on a separate sensor's grid.
+pub fn segment_frame(
+    seg: &Segmenter,
+    frame: &Frame,
+    check: Option<&SizeCheck>,
+) -> Result<(Vec<u8>, Vec<SizeDecision>)> {
+    let depth = match frame.camera.depth_sensor {
+        None => Some(frame.depth.to_metres()),
+        Some(_) if seg.needs_depth() => {
+            return Err(LiveError::Perception(
+                "the segmentation network reads depth registered to the colour image; this \
+                 frame's depth is on a separate sensor's grid"
+                    .into(),
+            ));
+        }
+        Some(_) => None,
+    };
+    let focal = Focal {
+        fx: frame.camera.fx,
+        fy: frame.camera.fy,
+    };
+    segment(
+        seg,
+        check.map(|c| (c, focal)),
+        (frame.camera.width as usize, frame.camera.height as usize),
+        &frame.color.data,
+        depth.as_deref(),
+    )
+}
+
 /// As [`perceive`], with the segmenter's size check on or off (`size_check`).
 pub fn perceive_with(
     frame: &Frame,
@@ -153,31 +185,8 @@ pub fn perceive_with(
     let (labels, segmentation_s) = match segmenter {
         Some(seg) => {
             let t = Instant::now();
-            // Depth on the colour grid: the network's input (a depth network) and the size
-            // check's.
-            let depth = match frame.camera.depth_sensor {
-                None => Some(frame.depth.to_metres()),
-                Some(_) if seg.needs_depth() => {
-                    return Err(LiveError::Perception(
-                        "the segmentation network reads depth registered to the colour image; \
-                         this frame's depth is on a separate sensor's grid"
-                            .into(),
-                    ));
-                }
-                Some(_) => None,
-            };
-            let focal = Focal {
-                fx: frame.camera.fx,
-                fy: frame.camera.fy,
-            };
             let check = size_check.then(|| self::size_check(base_config));
-            let (labels, _) = segment(
-                seg,
-                check.as_ref().map(|c| (c, focal)),
-                (frame.camera.width as usize, frame.camera.height as usize),
-                &frame.color.data,
-                depth.as_deref(),
-            )?;
+            let (labels, _) = segment_frame(seg, frame, check.as_ref())?;
             (Some(labels), t.elapsed().as_secs_f64())
         }
         None => (None, 0.0),

@@ -287,28 +287,15 @@ fn cnn_labels(
     size_check: bool,
     l: &Loaded,
 ) -> Result<(Vec<u8>, usize)> {
-    let frame = &l.frame;
-    let depth = match frame.camera.depth_sensor {
-        None => Some(frame.depth.to_metres()),
-        Some(_) if seg.needs_depth() => bail!(
+    if l.frame.camera.depth_sensor.is_some() && seg.needs_depth() {
+        bail!(
             "the segmentation network reads depth registered to the colour image; this \
              frame's depth is on a separate sensor's grid (use --recogniser colour, or register \
              the depth)"
-        ),
-        Some(_) => None,
-    };
+        );
+    }
     let check = size_check.then(|| crate::pipeline::size_check(&l.config));
-    let focal = evade_seg::size::Focal {
-        fx: frame.camera.fx,
-        fy: frame.camera.fy,
-    };
-    let (labels, decisions) = crate::pipeline::segment(
-        seg,
-        check.as_ref().map(|c| (c, focal)),
-        (frame.camera.width as usize, frame.camera.height as usize),
-        &frame.color.data,
-        depth.as_deref(),
-    )?;
+    let (labels, decisions) = crate::pipeline::segment_frame(seg, &l.frame, check.as_ref())?;
     Ok((labels, decisions.len()))
 }
 
