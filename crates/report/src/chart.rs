@@ -5,6 +5,8 @@
 //! their limits, and stage timings.
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{SegmentedCoord, ValueFormatter};
+use plotters::coord::types::RangedCoordusize;
 use plotters::prelude::*;
 
 use crate::ReportError;
@@ -816,102 +818,107 @@ pub fn timing_chart(title: &str, stages: &[TimingStage]) -> Result<RgbImage, Rep
         let label_area = name_w + pxu(16);
         let right = value_w + pxu(20);
         let y_fmt = |v: &SegmentValue<usize>| name_of(v);
+        let bars = TimingBars {
+            title,
+            axis,
+            stages,
+            ms: &ms,
+            y_fmt: &y_fmt,
+            band: &band,
+        };
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .margin_left(pxu(8))
+            .margin_right(right)
+            .x_label_area_size(pxu(52))
+            .y_label_area_size(label_area);
         if logarithmic {
             let lo = 10f64.powf(min_positive.log10().floor());
             let hi = 10f64.powf(max.log10().ceil());
-            let mut chart = ChartBuilder::on(&root)
-                .margin_left(pxu(8))
-                .margin_right(right)
-                .x_label_area_size(pxu(52))
-                .y_label_area_size(label_area)
+            let chart = builder
                 .build_cartesian_2d((lo..hi).log_scale(), y_range)
                 .map_err(&err)?;
-            let x_fmt = |v: &f64| format_tick(*v, v.min(1.0));
-            chart
-                .configure_mesh()
-                .disable_y_mesh()
-                .bold_line_style(line(GRID, 1))
-                .light_line_style(TRANSPARENT)
-                .axis_style(line(INK, 1))
-                .set_all_tick_mark_size(px(5))
-                .y_labels(n)
-                .x_desc(axis)
-                .x_label_formatter(&x_fmt)
-                .y_label_formatter(&y_fmt)
-                .label_style(font(TEXT, INK))
-                .axis_desc_style(font(AXIS, INK))
-                .draw()
-                .map_err(&err)?;
-            for (i, (stage, v)) in stages.iter().zip(&ms).enumerate() {
-                let end = v.max(lo);
-                let mut bar = Rectangle::new(
-                    [
-                        (lo, SegmentValue::Exact(band(i))),
-                        (end, SegmentValue::Exact(band(i) + 1)),
-                    ],
-                    color(stage.kind.color()).filled(),
-                );
-                bar.set_margin(pxu(7), pxu(7), 0, 0);
-                chart.plotting_area().draw(&bar).map_err(&err)?;
-                let (x, y) = chart.backend_coord(&(end, SegmentValue::CenterOf(band(i))));
-                let (ox, oy) = root.get_base_pixel();
-                root.draw(&Text::new(
-                    format_duration(stage.seconds),
-                    (x - ox + px(8), y - oy - px(10)),
-                    font(TEXT, INK),
-                ))
-                .map_err(&err)?;
-            }
+            bars.draw(&root, chart, None, &|v| format_tick(*v, v.min(1.0)), lo)
         } else {
             let hi = if max > 0.0 { max * 1.05 } else { 1.0 };
             let (step, ticks) = nice_ticks(0.0, hi, 6);
             let hi = (hi / step).ceil() * step;
-            let mut chart = ChartBuilder::on(&root)
-                .margin_left(pxu(8))
-                .margin_right(right)
-                .x_label_area_size(pxu(52))
-                .y_label_area_size(label_area)
-                .build_cartesian_2d(0.0..hi, y_range)
-                .map_err(&err)?;
-            let x_fmt = |v: &f64| format_tick(*v, step);
-            chart
-                .configure_mesh()
-                .disable_y_mesh()
-                .bold_line_style(line(GRID, 1))
-                .light_line_style(TRANSPARENT)
-                .axis_style(line(INK, 1))
-                .set_all_tick_mark_size(px(5))
-                .x_labels(ticks.len().max(2))
-                .y_labels(n)
-                .x_desc(axis)
-                .x_label_formatter(&x_fmt)
-                .y_label_formatter(&y_fmt)
-                .label_style(font(TEXT, INK))
-                .axis_desc_style(font(AXIS, INK))
-                .draw()
-                .map_err(&err)?;
-            for (i, (stage, v)) in stages.iter().zip(&ms).enumerate() {
-                let mut bar = Rectangle::new(
-                    [
-                        (0.0, SegmentValue::Exact(band(i))),
-                        (*v, SegmentValue::Exact(band(i) + 1)),
-                    ],
-                    color(stage.kind.color()).filled(),
-                );
-                bar.set_margin(pxu(7), pxu(7), 0, 0);
-                chart.plotting_area().draw(&bar).map_err(&err)?;
-                let (x, y) = chart.backend_coord(&(*v, SegmentValue::CenterOf(band(i))));
-                let (ox, oy) = root.get_base_pixel();
-                root.draw(&Text::new(
-                    format_duration(stage.seconds),
-                    (x - ox + px(8), y - oy - px(10)),
-                    font(TEXT, INK),
-                ))
-                .map_err(&err)?;
-            }
+            let chart = builder.build_cartesian_2d(0.0..hi, y_range).map_err(&err)?;
+            let x_labels = Some(ticks.len().max(2));
+            bars.draw(&root, chart, x_labels, &|v| format_tick(*v, step), 0.0)
+        }
+    })
+}
+
+/// What [`timing_chart`]'s two x axes (linear, logarithmic) share: the mesh, and one bar per
+/// stage from the axis' start, with its duration written after it.
+struct TimingBars<'s> {
+    title: &'s str,
+    axis: &'s str,
+    stages: &'s [TimingStage],
+    ms: &'s [f64],
+    y_fmt: &'s dyn Fn(&SegmentValue<usize>) -> String,
+    band: &'s dyn Fn(usize) -> usize,
+}
+
+impl TimingBars<'_> {
+    /// Draws on `chart`: `x_labels` ticks (`None`: the axis' own), each bar from `start`
+    /// (a bar shorter than that is drawn to it).
+    fn draw<X>(
+        &self,
+        root: &DrawingArea<ChartBackend<'_>, Shift>,
+        mut chart: ChartContext<
+            '_,
+            ChartBackend<'_>,
+            Cartesian2d<X, SegmentedCoord<RangedCoordusize>>,
+        >,
+        x_labels: Option<usize>,
+        x_fmt: &dyn Fn(&f64) -> String,
+        start: f64,
+    ) -> Result<(), ReportError>
+    where
+        X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    {
+        let err = draw_error(self.title);
+        let mut mesh = chart.configure_mesh();
+        mesh.disable_y_mesh()
+            .bold_line_style(line(GRID, 1))
+            .light_line_style(TRANSPARENT)
+            .axis_style(line(INK, 1))
+            .set_all_tick_mark_size(px(5))
+            .y_labels(self.stages.len())
+            .x_desc(self.axis)
+            .x_label_formatter(x_fmt)
+            .y_label_formatter(self.y_fmt)
+            .label_style(font(TEXT, INK))
+            .axis_desc_style(font(AXIS, INK));
+        if let Some(n) = x_labels {
+            mesh.x_labels(n);
+        }
+        mesh.draw().map_err(&err)?;
+        let band = self.band;
+        for (i, (stage, v)) in self.stages.iter().zip(self.ms).enumerate() {
+            let end = v.max(start);
+            let mut bar = Rectangle::new(
+                [
+                    (start, SegmentValue::Exact(band(i))),
+                    (end, SegmentValue::Exact(band(i) + 1)),
+                ],
+                color(stage.kind.color()).filled(),
+            );
+            bar.set_margin(pxu(7), pxu(7), 0, 0);
+            chart.plotting_area().draw(&bar).map_err(&err)?;
+            let (x, y) = chart.backend_coord(&(end, SegmentValue::CenterOf(band(i))));
+            let (ox, oy) = root.get_base_pixel();
+            root.draw(&Text::new(
+                format_duration(stage.seconds),
+                (x - ox + px(8), y - oy - px(10)),
+                font(TEXT, INK),
+            ))
+            .map_err(&err)?;
         }
         Ok(())
-    })
+    }
 }
 
 #[cfg(test)]
