@@ -947,41 +947,7 @@ impl CollisionWorld {
         if !q.iter().all(|v| v.is_finite()) {
             return f64::NEG_INFINITY;
         }
-        let frames = self.body.frames(q);
-        let mut best = f64::INFINITY;
-        let nlinks = self.frame.len();
-        let pose = |l: usize, s: usize| {
-            let f = &frames[self.frame[l]];
-            f.transform_point(DVec3::new(self.sx[s], self.sy[s], self.sz[s]))
-        };
-        for l in 0..nlinks {
-            let bc = frames[self.frame[l]].transform_point(self.bound_center[l]);
-            for prim in &self.prims {
-                if prim.allowed & (1u64 << l) != 0 {
-                    continue;
-                }
-                // Spheres lie inside the bound: skip links that cannot beat `best`.
-                let lower =
-                    (bc - prim.center).length() - prim.radius - self.bound_radius[l] - self.padding;
-                if lower >= best {
-                    continue;
-                }
-                for s in self.start[l]..self.start[l + 1] {
-                    let d = prim.distance(pose(l, s), self.sr[s] + self.padding, best);
-                    best = best.min(d);
-                }
-            }
-        }
-        for &(a, b) in &self.self_pairs {
-            for i in self.start[a]..self.start[a + 1] {
-                let ca = pose(a, i);
-                for j in self.start[b]..self.start[b + 1] {
-                    let d = (ca - pose(b, j)).length() - self.sr[i] - self.sr[j];
-                    best = best.min(d);
-                }
-            }
-        }
-        best
+        self.closest(q).0
     }
 
     /// The closest pair at `q`: the link and the object (or the other link of a
@@ -994,6 +960,16 @@ impl CollisionWorld {
         if !q.iter().all(|v| v.is_finite()) {
             return None;
         }
+        let (distance, which) = self.closest(q);
+        which.map(|(l, h)| Proximity {
+            contact: self.contact(l, h),
+            distance,
+        })
+    }
+
+    /// The least signed distance at finite `q` (`+∞` in an empty world) and the pair that
+    /// has it: [`CollisionWorld::clearance`] and [`CollisionWorld::nearest`].
+    fn closest(&self, q: &Joints) -> (f64, Option<(usize, Hit)>) {
         let frames = self.body.frames(q);
         let mut best = f64::INFINITY;
         let mut which: Option<(usize, Hit)> = None;
@@ -1008,6 +984,7 @@ impl CollisionWorld {
                 if prim.allowed & (1u64 << l) != 0 {
                     continue;
                 }
+                // Spheres lie inside the bound: skip links that cannot beat `best`.
                 let lower =
                     (bc - prim.center).length() - prim.radius - self.bound_radius[l] - self.padding;
                 if lower >= best {
@@ -1034,10 +1011,7 @@ impl CollisionWorld {
                 }
             }
         }
-        which.map(|(l, h)| Proximity {
-            contact: self.contact(l, h),
-            distance: best,
-        })
+        (best, which)
     }
 
     /// Whether every configuration on the straight joint-space segment from `a` to `b` is
