@@ -106,7 +106,7 @@ fn a_moving_forearm_never_touches_the_moving_arm() {
             velocity,
         }];
         let mut rig = rig(&cell);
-        let contacts = ScriptContacts::start(&rig, &cell, script.clone());
+        let contacts = script_contacts(&rig, &cell, script.clone());
         let mut cam = camera(&rig, &cell, script, 15.0);
         let outcome = run(&mut rig, &cell, &mut cam, goal, &test_config(), None);
         // Let the object finish its crossing past an arm at rest.
@@ -114,7 +114,8 @@ fn a_moving_forearm_never_touches_the_moving_arm() {
             std::thread::sleep(std::time::Duration::from_millis(20));
         }
         drop(cam);
-        let (moving, resting) = contacts.finish();
+        let counts = contacts.finish();
+        let (moving, resting) = (counts.moving, counts.at_rest);
         let stops = outcome
             .events
             .iter()

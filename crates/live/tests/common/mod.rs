@@ -5,8 +5,6 @@
 
 #![allow(dead_code)]
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use evade_camera::CameraInfo;
@@ -128,62 +126,24 @@ pub fn run_observed(
     .expect("the loop")
 }
 
-/// Counts contacts of the simulated arm with scripted objects (sampled every 2 ms on the
-/// rig's clock), apart by whether the arm was moving.
-pub struct ScriptContacts {
-    stop: Arc<AtomicBool>,
-    counts: Arc<Mutex<(u64, u64)>>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl ScriptContacts {
-    pub fn start(rig: &Rig, cell: &Scene, script: Vec<ScriptedObject>) -> ScriptContacts {
-        let stop = Arc::new(AtomicBool::new(false));
-        let counts = Arc::new(Mutex::new((0u64, 0u64)));
-        let (st, c) = (stop.clone(), counts.clone());
-        let controller = rig.handle.controller().clone();
-        let clock = rig.clock;
-        let mut base = cell.clone();
-        base.objects.clear();
-        let thread = std::thread::spawn(move || {
-            let mut touching = false;
-            while !st.load(Ordering::Acquire) {
-                let t = clock.now();
-                let j = controller.status().snapshot.joints;
-                let mut scene = base.clone();
-                scene.objects = script.iter().filter_map(|s| s.at(t)).collect();
-                let hit = !scene.objects.is_empty()
-                    && evade_geometry::CollisionWorld::new(&scene)
-                        .map(|w| w.check(&j.q).is_some())
-                        .unwrap_or(false);
-                if hit && !touching {
-                    let moving = j.qd.iter().any(|v| v.abs() > 1e-3);
-                    let mut c = c.lock().unwrap();
-                    if moving {
-                        c.0 += 1;
-                    } else {
-                        c.1 += 1;
-                    }
-                }
-                touching = hit;
-                std::thread::sleep(Duration::from_millis(2));
-            }
-        });
-        ScriptContacts {
-            stop,
-            counts,
-            thread: Some(thread),
-        }
-    }
-
-    /// (contacts while the arm moved, contacts with the arm at rest).
-    pub fn finish(mut self) -> (u64, u64) {
-        self.stop.store(true, Ordering::Release);
-        if let Some(t) = self.thread.take() {
-            t.join().unwrap();
-        }
-        *self.counts.lock().unwrap()
-    }
+/// Counts contacts of the rig's simulated arm with scripted objects
+/// ([`evade_live::contacts::ScriptContacts`] on the rig's clock, reading the controller).
+pub fn script_contacts(
+    rig: &Rig,
+    cell: &Scene,
+    script: Vec<ScriptedObject>,
+) -> evade_live::contacts::ScriptContacts {
+    let controller = rig.handle.controller().clone();
+    evade_live::contacts::ScriptContacts::start(
+        cell,
+        script,
+        rig.clock,
+        Box::new(move || {
+            let j = controller.status().snapshot.joints;
+            Some((j.q, j.qd))
+        }),
+    )
+    .expect("the contact counter")
 }
 
 /// The demo's scene 4 event set up: validation 1, the first plan on a one-shot frame, and the
