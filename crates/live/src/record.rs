@@ -357,79 +357,33 @@ struct TrajectoryMsg<'a> {
     waypoints: &'a [Joints],
 }
 
-/// The bag's event for a timeline event (`None`: not an event of the bag).
+/// The bag's event for a timeline event: its kind (a path sent after a stop is a replan),
+/// the particulars as its reason ([`EventKind::detail`]), the joints and the frame it
+/// concerns where it has them.
 fn run_event(kind: &EventKind, stopped_before: bool) -> RunEvent {
-    let event = |kind, reason: String| RunEvent {
-        kind,
-        reason,
-        joints: None,
-        frame: None,
-    };
-    match kind {
-        EventKind::FirstSeen { id, label, center } => event(
-            RunEventKind::FirstSeen,
-            format!(
-                "obstacle {id} ({label}) first seen at [{:.3}, {:.3}, {:.3}] m",
-                center[0], center[1], center[2]
-            ),
+    let (kind_of_bag, joints, frame) = match kind {
+        EventKind::FirstSeen { .. } => (RunEventKind::FirstSeen, None, None),
+        EventKind::Sent { waypoints, .. } => (
+            if stopped_before {
+                RunEventKind::Replan
+            } else {
+                RunEventKind::Plan
+            },
+            waypoints.first().copied(),
+            None,
         ),
-        EventKind::Sent {
-            plan_us,
-            path_length,
-            duration,
-            waypoints,
-        } => RunEvent {
-            joints: waypoints.first().copied(),
-            ..event(
-                if stopped_before {
-                    RunEventKind::Replan
-                } else {
-                    RunEventKind::Plan
-                },
-                format!(
-                    "path sent: {} waypoints, {path_length:.3} rad, {duration:.2} s, planned in {plan_us:.0} µs",
-                    waypoints.len()
-                ),
-            )
-        },
-        EventKind::PlanFailed { reason } => event(RunEventKind::PlanFailed, reason.clone()),
-        EventKind::Stop {
-            frame,
-            latency,
-            reason,
-        } => RunEvent {
-            frame: Some(*frame),
-            ..event(
-                RunEventKind::Stop,
-                format!(
-                    "{reason} (stop sent {:.1} ms after the frame's capture)",
-                    latency * 1e3
-                ),
-            )
-        },
-        EventKind::AtRest { q } => RunEvent {
-            joints: Some(*q),
-            ..event(
-                RunEventKind::AtRest,
-                "the arm is at rest after the stop".into(),
-            )
-        },
-        EventKind::Look {
-            hidden,
-            revealed,
-            q,
-        } => RunEvent {
-            joints: Some(*q),
-            ..event(
-                RunEventKind::Look,
-                format!(
-                    "{hidden} remembered cells behind the arm block the way; moving to a \
-                     viewpoint that shows {revealed} of them"
-                ),
-            )
-        },
-        EventKind::GoalReached => event(RunEventKind::GoalReached, "the goal was reached".into()),
-        EventKind::GaveUp { message } => event(RunEventKind::GaveUp, message.clone()),
+        EventKind::PlanFailed { .. } => (RunEventKind::PlanFailed, None, None),
+        EventKind::Stop { frame, .. } => (RunEventKind::Stop, None, Some(*frame)),
+        EventKind::AtRest { q } => (RunEventKind::AtRest, Some(*q), None),
+        EventKind::Look { q, .. } => (RunEventKind::Look, Some(*q), None),
+        EventKind::GoalReached => (RunEventKind::GoalReached, None, None),
+        EventKind::GaveUp { .. } => (RunEventKind::GaveUp, None, None),
+    };
+    RunEvent {
+        kind: kind_of_bag,
+        reason: kind.detail(),
+        joints,
+        frame,
     }
 }
 

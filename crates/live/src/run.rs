@@ -289,6 +289,55 @@ pub enum EventKind {
     },
 }
 
+impl EventKind {
+    /// The event's particulars for people (the report's timeline, the recording's reasons):
+    /// what was seen, sent, stopped for, where the arm rests, why the loop gave up.
+    pub fn detail(&self) -> String {
+        let rounded = |q: &Joints| q.map(|v| (v * 1000.0).round() / 1000.0);
+        match self {
+            EventKind::FirstSeen { id, label, center } => format!(
+                "obstacle {id} ({label}) at [{:.2}, {:.2}, {:.2}] m",
+                center[0], center[1], center[2]
+            ),
+            EventKind::Sent {
+                plan_us,
+                path_length,
+                duration,
+                waypoints,
+            } => format!(
+                "{} waypoints, {path_length:.2} rad, {duration:.2} s; {}",
+                waypoints.len(),
+                if *plan_us > 0.0 {
+                    format!("planned in {:.1} ms", plan_us * 1e-3)
+                } else {
+                    "planned before the loop, validated in its world".to_string()
+                }
+            ),
+            EventKind::PlanFailed { reason } => reason.clone(),
+            EventKind::Stop {
+                frame,
+                latency,
+                reason,
+            } => format!(
+                "frame {frame}, stop command {:.1} ms after its capture: {reason}",
+                latency * 1e3
+            ),
+            EventKind::AtRest { q } => format!("q = {:?} rad", rounded(q)),
+            EventKind::Look {
+                hidden,
+                revealed,
+                q,
+            } => format!(
+                "{hidden} remembered cells hidden behind the arm block the way; {revealed} \
+                 visible from q = {:?} rad",
+                rounded(q)
+            ),
+            EventKind::GoalReached => "the goal was reached".to_string(),
+            EventKind::GaveUp { message } => message.clone(),
+        }
+    }
+}
+
 /// Frame counts by what happened to them.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct FrameCounters {
@@ -601,11 +650,14 @@ struct Worlds {
 }
 
 impl PlanWorld<'_> {
+    /// The worlds of a snapshot: its tracked obstacles, the frame's joints and age, and the
+    /// camera's position (kept for [`crate::uncover`]).
     fn world(
         &self,
-        tracked: &[TrackedObstacle],
+        tracked: Vec<TrackedObstacle>,
         at: &Joints,
         age: f64,
+        camera: glam::DVec3,
     ) -> Result<Worlds, LiveError> {
         let model = &self.inputs.arm.model;
         let fastest = model.max_speed.map(|v| v * self.inputs.motion.speed_scale);
@@ -613,7 +665,7 @@ impl PlanWorld<'_> {
         let build = |margin: &Margin| {
             check_world(
                 self.inputs.cell,
-                tracked,
+                &tracked,
                 self.inputs.body,
                 at,
                 self.inputs.motion.padding,
@@ -627,8 +679,8 @@ impl PlanWorld<'_> {
                 ..self.margin
             })?,
             tight: build(&self.margin)?,
-            tracked: Vec::new(),
-            camera: glam::DVec3::ZERO,
+            tracked,
+            camera,
         })
     }
 }
@@ -649,15 +701,8 @@ fn wait_snapshot(
             let (version, tracked, at, age, camera) =
                 (s.version, s.tracked.clone(), s.at, s.age, s.camera);
             drop(guard);
-            return match plan.world(&tracked, &at, age) {
-                Ok(w) => Some((
-                    version,
-                    Arc::new(Worlds {
-                        tracked,
-                        camera,
-                        ..w
-                    }),
-                )),
+            return match plan.world(tracked, &at, age, camera) {
+                Ok(w) => Some((version, Arc::new(w))),
                 Err(e) => {
                     tracing::error!("the planning world: {e}");
                     None

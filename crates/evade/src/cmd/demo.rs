@@ -935,65 +935,24 @@ fn live_execute(
     let counts = contacts.finish();
     let mut timeline = Vec::new();
     for e in &outcome.events {
-        let (event, detail) = match &e.kind {
-            evade_live::EventKind::FirstSeen { id, label, center } => (
-                "first seen",
-                format!(
-                    "obstacle {id} ({label}) at [{:.2}, {:.2}, {:.2}] m",
-                    center[0], center[1], center[2]
-                ),
-            ),
-            evade_live::EventKind::Sent {
-                plan_us,
-                path_length,
-                duration,
-                waypoints,
-            } => (
-                if timeline.iter().any(|t: &TimelineEntry| t.event == "stop") {
-                    "replanned path sent"
-                } else {
-                    "path sent"
-                },
-                format!(
-                    "{} waypoints, {path_length:.2} rad, {duration:.2} s; {}",
-                    waypoints.len(),
-                    if *plan_us > 0.0 {
-                        format!("planned in {:.1} ms", plan_us * 1e-3)
-                    } else {
-                        "planned before the loop, validated in its world".to_string()
-                    }
-                ),
-            ),
-            evade_live::EventKind::Stop {
-                frame,
-                latency,
-                reason,
-            } => (
-                "stop",
-                format!(
-                    "frame {frame}, stop command {:.1} ms after its capture: {reason}",
-                    latency * 1e3
-                ),
-            ),
-            evade_live::EventKind::AtRest { q } => (
-                "at rest",
-                format!("q = {:?} rad", q.map(|v| (v * 1000.0).round() / 1000.0)),
-            ),
-            evade_live::EventKind::Look {
-                hidden,
-                revealed,
-                q,
-            } => (
-                "moving to see",
-                format!(
-                    "{hidden} remembered cells hidden behind the arm block the way; \
-                     {revealed} visible from q = {:?} rad",
-                    q.map(|v| (v * 1000.0).round() / 1000.0)
-                ),
-            ),
+        let event = match &e.kind {
+            evade_live::EventKind::FirstSeen { .. } => "first seen",
+            evade_live::EventKind::Sent { .. }
+                if timeline.iter().any(|t: &TimelineEntry| t.event == "stop") =>
+            {
+                "replanned path sent"
+            }
+            evade_live::EventKind::Sent { .. } => "path sent",
+            evade_live::EventKind::Stop { .. } => "stop",
+            evade_live::EventKind::AtRest { .. } => "at rest",
+            evade_live::EventKind::Look { .. } => "moving to see",
             evade_live::EventKind::PlanFailed { .. } => continue,
-            evade_live::EventKind::GoalReached => ("goal reached", String::new()),
-            evade_live::EventKind::GaveUp { message } => ("gave up", message.clone()),
+            evade_live::EventKind::GoalReached => "goal reached",
+            evade_live::EventKind::GaveUp { .. } => "gave up",
+        };
+        let detail = match &e.kind {
+            evade_live::EventKind::GoalReached => String::new(),
+            kind => kind.detail(),
         };
         timeline.push(TimelineEntry {
             t: e.t,
