@@ -577,14 +577,11 @@ impl RobotLink {
         let token = program_token();
         let program = servoj_program("evade_servo", &self.layout, params, token);
         let token_reg = self.layout.token_register();
-        let hold = self.targets(servoj_command::HOLD, 0, &traj.q[0]);
+        // The HOLD carries the token: the program waits for it before it obeys any command,
+        // so a FINISH an earlier stop left in the register cannot end the new loop (the HOLD
+        // goes after it on the RTDE socket; the program goes on another socket).
+        let hold = self.targets(servoj_command::HOLD, token, &traj.q[0]);
         self.rtde.send_inputs(&self.servo, &hold)?;
-        // The HOLD goes over RTDE, the program over the script interface: two sockets, no
-        // order between them. Two controller samples later the HOLD has replaced any FINISH
-        // an earlier stop left in the register, which would end the new loop at once.
-        for _ in 0..2 {
-            mon.observe(&self.rtde)?;
-        }
         self.primary.send_script(&program)?;
         let status_reg = self.layout.status_register();
         // Wait for the loop to report RUNNING.

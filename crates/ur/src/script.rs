@@ -16,7 +16,7 @@
 //! | register | direction | meaning |
 //! | --- | --- | --- |
 //! | `input_int_register_B` | PC → robot | command: 0 hold position, 1 servo to target, 2 finish |
-//! | `input_int_register_{B+1}` | PC → robot | target sequence number (increments per target) |
+//! | `input_int_register_{B+1}` | PC → robot | with hold: the token of the loop it is for; with servo: target sequence number (increments per target) |
 //! | `input_double_register_{B..B+5}` | PC → robot | target joint positions q1…q6, rad |
 //! | `output_int_register_B` | robot → PC | 1 while the loop runs, 2 when it has finished |
 //! | `output_int_register_{B+1}` | robot → PC | the token of the running loop (written first) |
@@ -24,6 +24,13 @@
 //! The token is a number the PC bakes into each program it sends: a status left in the
 //! register by an earlier loop (stopped from the dashboard, say) is never mistaken for the new
 //! loop running.
+//!
+//! The token also orders the start by construction. RTDE inputs and the program travel on
+//! two sockets with no order between them, so a finish command left in the register by an
+//! earlier stop may still be there when the new program starts. The program therefore first
+//! waits (`sync()`) until the command register holds *hold* with its own token beside it —
+//! an input package the PC sends on the RTDE socket after anything of an earlier motion —
+//! and only then writes its token and the running status and obeys commands.
 //!
 //! Each iteration the script reads the command; on 1 it reads the six targets and calls
 //! `servoj(q, 0, 0, dt, lookahead, gain)`, which blocks for one control period `dt`; on 0 it
@@ -240,6 +247,26 @@ pub fn servoj_program(
     let b = layout.base;
     let mut s = String::new();
     let _ = writeln!(s, "def {name}():");
+    // Wait for this loop's own hold (see the module docs): earlier commands are not ours.
+    let _ = writeln!(s, "  waiting = True");
+    let _ = writeln!(s, "  while waiting:");
+    let _ = writeln!(
+        s,
+        "    if read_input_integer_register({b}) == {}:",
+        servoj_command::HOLD
+    );
+    let _ = writeln!(
+        s,
+        "      if read_input_integer_register({}) == {token}:",
+        b + 1
+    );
+    let _ = writeln!(s, "        waiting = False");
+    let _ = writeln!(s, "      end");
+    let _ = writeln!(s, "    end");
+    let _ = writeln!(s, "    if waiting:");
+    let _ = writeln!(s, "      sync()");
+    let _ = writeln!(s, "    end");
+    let _ = writeln!(s, "  end");
     let _ = writeln!(s, "  write_output_integer_register({}, {token})", b + 1);
     let _ = writeln!(
         s,
@@ -342,6 +369,11 @@ mod tests {
             77,
         );
         assert!(p.contains("write_output_integer_register(25, 77)"));
+        // The loop starts only on its own hold.
+        assert!(p.contains("if read_input_integer_register(25) == 77:"));
+        assert!(
+            p.find("== 77:").unwrap() < p.find("write_output_integer_register(25, 77)").unwrap()
+        );
         assert!(p.contains("read_input_integer_register(24)"));
         assert!(p.contains("read_input_float_register(29)"));
         assert!(p.contains("write_output_integer_register(24, 2)"));

@@ -598,3 +598,65 @@ fn pose_arithmetic_safety_limits_and_speedl() {
     assert!(drift < 2e-3, "drift {drift} m");
     sim.stop();
 }
+
+/// evade's servoj streaming loop obeys no command until it sees its own hold: a finish left in
+/// the command register by an earlier stop (whose RTDE package may be applied after the new
+/// program arrives on the script socket) does not end it.
+#[test]
+fn the_servoj_loop_starts_only_on_its_own_hold() {
+    use evade_ur::script::{
+        ServojLayout, ServojParams, servoj_command, servoj_program, servoj_status,
+    };
+    use evade_ursim::registers::{RegisterId, RegisterValue};
+    let sim = start_default();
+    let c = sim.controller().clone();
+    let int = |v: i32| RegisterValue::Int(v);
+    // What an earlier stop leaves: FINISH for the loop before.
+    c.set_register(RegisterId::InputInt(0), int(servoj_command::FINISH));
+    c.set_register(RegisterId::InputInt(1), int(0));
+    let token = 4242;
+    let program = servoj_program(
+        "evade_servo",
+        &ServojLayout { base: 0 },
+        &ServojParams::default(),
+        token,
+    );
+    let id = c
+        .run_program(&program, ProgramOrigin::Api)
+        .expect("program starts");
+    // A hold of another loop is not this loop's either.
+    std::thread::sleep(Duration::from_millis(60));
+    c.set_register(RegisterId::InputInt(0), int(servoj_command::HOLD));
+    std::thread::sleep(Duration::from_millis(60));
+    assert_eq!(
+        c.snapshot().runtime_state,
+        RuntimeState::Playing,
+        "the loop ended on a stale command"
+    );
+    assert_ne!(
+        c.register(RegisterId::OutputInt(1)),
+        Some(int(token)),
+        "running before its hold"
+    );
+    // Its own hold: running, token written.
+    c.set_register(RegisterId::InputInt(1), int(token));
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while c.register(RegisterId::OutputInt(0)) != Some(int(servoj_status::RUNNING)) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "never reported running"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert_eq!(c.register(RegisterId::OutputInt(1)), Some(int(token)));
+    // From now on a finish ends it.
+    c.set_register(RegisterId::InputInt(0), int(servoj_command::FINISH));
+    let outcome = c
+        .wait_program(id, Duration::from_secs(10))
+        .expect("program ends");
+    assert!(outcome.error.is_none(), "{:?}", outcome.error);
+    assert_eq!(
+        c.register(RegisterId::OutputInt(0)),
+        Some(int(servoj_status::FINISHED))
+    );
+}
