@@ -18,8 +18,9 @@
 //! - [`known`]: the known objects as configuration ([`KnownObject`]: name, class id, shape,
 //!   nominal size with tolerance, a colour model of HSV ranges), their checks, and the
 //!   per-pixel colour-model masks the label-free recogniser starts from.
-//! - [`structure`]: removal of the static cell (table, wall boxes) and of the robot itself
-//!   (its collision spheres at the capture joints, padded).
+//! - [`structure`]: removal of the static cell (table, wall boxes, with the depth noise each
+//!   frame measures behind them, [`DepthNoise`]) and of the robot itself (its collision
+//!   spheres at the capture joints, padded).
 //! - [`cluster`]: Euclidean clustering as connected components on the voxel grid.
 //! - [`fit`]: upright-cylinder fits to the visible surface (the known objects), yaw boxes,
 //!   and the seed's middle-40 %-pixel centroid as the baseline.
@@ -75,7 +76,7 @@ pub use pipeline::{
     ConfigFormat, FrameView, KnownObject, Perception, PerceptionConfig, Recogniser, StageTimings,
     UnknownShape, perceive,
 };
-pub use structure::{Sphere, StaticBox, StructureFilter};
+pub use structure::{DepthNoise, DepthNoiseParams, Sphere, StaticBox, StructureFilter};
 pub use voxel::{VoxelCloud, downsample};
 
 /// Everything that can go wrong in perception.

@@ -34,7 +34,7 @@ use crate::obstacle::{Obstacle, ObstacleLabel, ObstacleSet};
 use crate::shadow::{
     OcclusionParams, ShadowParams, Space, cell_center, occluded_edges, shadow_cells,
 };
-use crate::structure::{Sphere, StaticBox, StructureFilter};
+use crate::structure::{DepthNoiseParams, Sphere, StaticBox, StructureFilter};
 use crate::voxel::{downsample, key_of};
 
 /// How an unknown object is reported.
@@ -108,6 +108,9 @@ pub struct PerceptionConfig {
     pub static_boxes: Vec<StaticBox>,
     /// How close to a static box a point counts as part of it.
     pub static_tolerance: f64,
+    /// Each frame's depth noise, measured behind the static boxes, widens `static_tolerance`
+    /// along the viewing rays ([`crate::structure`]; `max_tolerance = 0` turns it off).
+    pub depth_noise: DepthNoiseParams,
     /// Padding around the robot's collision spheres for the self-filter.
     pub self_padding: f64,
     /// Padding within which robot-labelled pixels are dropped (labels must agree with the
@@ -153,6 +156,7 @@ impl Default for PerceptionConfig {
             voxel_size: 0.01,
             static_boxes: vec![StaticBox::seed_table(), StaticBox::seed_wall()],
             static_tolerance: 0.015,
+            depth_noise: DepthNoiseParams::default(),
             self_padding: 0.02,
             robot_label_padding: 0.05,
             cluster_reach: 1,
@@ -263,6 +267,25 @@ impl PerceptionConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(VisionError::Config(format!("{name} must be ≥ 0, is {v}")));
             }
+        }
+        let n = &self.depth_noise;
+        if !(0.0..=1.0).contains(&n.quantile) {
+            return Err(VisionError::Config(format!(
+                "depth_noise.quantile must lie in [0, 1], is {}",
+                n.quantile
+            )));
+        }
+        if !(n.margin.is_finite() && n.margin >= 0.0) {
+            return Err(VisionError::Config(format!(
+                "depth_noise.margin must be ≥ 0, is {}",
+                n.margin
+            )));
+        }
+        if !(n.max_tolerance.is_finite() && n.max_tolerance >= 0.0) {
+            return Err(VisionError::Config(format!(
+                "depth_noise.max_tolerance must be ≥ 0, is {}",
+                n.max_tolerance
+            )));
         }
         let share = self.recogniser.min_colour_share;
         if !(share > 0.0 && share <= 1.0) {
@@ -465,12 +488,23 @@ pub fn perceive(
     timings.voxel_downsample = secs(t);
 
     let t = Instant::now();
-    let structure = StructureFilter::new(
+    let mut structure = StructureFilter::new(
         &cfg.static_boxes,
         cfg.static_tolerance,
         robot_spheres,
         cfg.self_padding,
     );
+    let noise = structure.measure_depth_noise(
+        &grid.points,
+        frame.base_from_camera.translation.as_vec3(),
+        &cfg.depth_noise,
+    );
+    tracing::debug!(
+        samples = noise.samples,
+        coefficient = noise.coefficient,
+        "depth noise behind the static cell"
+    );
+    let structure = structure;
     let mut kept: Vec<usize> = (0..grid.len())
         .into_par_iter()
         .filter(|&i| !structure.is_structure(grid.points[i]))
@@ -629,7 +663,7 @@ pub fn perceive(
         &members,
         clusters.len(),
         &occlusion,
-        |p| !structure.is_static(p),
+        |p| !structure.is_static_measured(p),
         |q| space(q) == Space::Open,
     );
     for (c, hidden) in clusters.iter().zip(hidden) {

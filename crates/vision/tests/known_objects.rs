@@ -247,6 +247,18 @@ fn wrong_configurations_name_the_entry_and_the_field() {
             "[recogniser]\nmin_colour_share = 0.0\n".into(),
             vec!["recogniser.min_colour_share"],
         ),
+        (
+            "[depth_noise]\nquantile = 1.5\n".into(),
+            vec!["depth_noise.quantile", "1.5"],
+        ),
+        (
+            "[depth_noise]\nmax_tolerance = -0.01\n".into(),
+            vec!["depth_noise.max_tolerance"],
+        ),
+        (
+            "[depth_noise]\nband = 0.25\n".into(),
+            vec!["unknown field `band`"],
+        ),
     ];
     for (text, words) in cases {
         let e = PerceptionConfig::parse(&text, ConfigFormat::Toml)

@@ -5,7 +5,7 @@ use evade_camera::scenario::{
     RandomSceneParams, default_camera, random_scene, render_scene, validation_1, validation_2,
     validation_3,
 };
-use evade_camera::{Frame, RenderOptions};
+use evade_camera::{DepthFamily, Frame, RenderOptions};
 use evade_geometry::Scene;
 use evade_kinematics::Joints;
 use evade_vision::score::{ScoreConfig, TruthItem, score_frame};
@@ -64,6 +64,19 @@ fn truth_items(scene: &Scene) -> Vec<TruthItem<'_>> {
 /// As [`check`], for objects whose visible pixel counts are known (the too hidden ones are
 /// not measured), seen from `viewpoint` with focal length `fx`.
 fn check_items(truth: &[TruthItem], viewpoint: DVec3, fx: f64, p: &Perception, what: &str) {
+    check_items_pieces(truth, viewpoint, fx, p, what, 0)
+}
+
+/// As [`check_items`], allowing `extra_pieces` more obstacles than objects (an object seen in
+/// pieces, none of them far from it).
+fn check_items_pieces(
+    truth: &[TruthItem],
+    viewpoint: DVec3,
+    fx: f64,
+    p: &Perception,
+    what: &str,
+    extra_pieces: usize,
+) {
     let cfg = ScoreConfig::default();
     let obstacles = &p.obstacles.obstacles;
     let s = score_frame(truth, obstacles, viewpoint, fx, &cfg);
@@ -100,7 +113,7 @@ fn check_items(truth: &[TruthItem], viewpoint: DVec3, fx: f64, p: &Perception, w
             .collect::<Vec<_>>()
     );
     assert!(
-        s.obstacles <= s.objects,
+        s.obstacles <= s.objects + extra_pieces,
         "{what}: {} obstacles for {} objects: {obstacles:#?}",
         s.obstacles,
         s.objects
@@ -180,11 +193,23 @@ fn check_random_layout_relabelled(
     labels: bool,
     relabel: impl Fn(&mut evade_camera::LabelImage),
 ) {
+    check_random_layout_sensed(seed, labels, relabel, |_| {}, 0);
+}
+
+/// As [`check_random_layout_relabelled`], with `sense` editing the sensor model first.
+fn check_random_layout_sensed(
+    seed: u64,
+    labels: bool,
+    relabel: impl Fn(&mut evade_camera::LabelImage),
+    sense: impl Fn(&mut RenderOptions),
+    extra_pieces: usize,
+) {
     let params = RandomSceneParams {
         half: true,
         ..RandomSceneParams::default()
     };
-    let s = random_scene(seed, &params);
+    let mut s = random_scene(seed, &params);
+    sense(&mut s.options);
     let (mut frame, truth) = render_scene(
         "random",
         Some(seed),
@@ -212,13 +237,41 @@ fn check_random_layout_relabelled(
         })
         .collect();
     let p = run(&s.scene, &s.joints, &frame, labels);
-    check_items(
+    check_items_pieces(
         &items,
         s.camera.base_from_camera.translation,
         s.camera.fx,
         &p,
         &format!("random {seed}, labels {labels}"),
+        extra_pieces,
     );
+}
+
+/// An active-stereo depth sensor (RealSense-like: 5 cm baseline, disparity quantised to a
+/// fifth of a pixel) errs by centimetres at the wall, 1.9 m away: patches of the wall
+/// measured in front of it were phantom obstacles (36 in 24 randomised frames) until each
+/// frame measured its own depth noise behind the static cell. The stereo holes beside
+/// foreground edges may cut an object in two (one extra piece per frame allowed); every
+/// obstacle must still lie at an object.
+#[test]
+fn stereo_depth_makes_no_phantom_obstacles_at_the_wall() {
+    for seed in 1..=4u64 {
+        check_random_layout_sensed(
+            seed,
+            true,
+            |_| {},
+            |o| {
+                if let Some(n) = o.noise.as_mut() {
+                    n.depth_sigma_at_1m = 0.001;
+                    n.family = DepthFamily::Stereo {
+                        baseline: 0.05,
+                        subpixel: 0.2,
+                    };
+                }
+            },
+            1,
+        );
+    }
 }
 
 #[test]
