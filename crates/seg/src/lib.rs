@@ -25,7 +25,8 @@
 //! class takes the class its size allows: the mahogany cylinder is the orange one's colour at
 //! half the brightness, so under random light only size tells them apart),
 //! [`model::DeepLabV3Plus`] (the network, one file read top to bottom),
-//! [`train::Trainer`] / [`train::run`] (the seed's SGD recipe with checkpoints and resume),
+//! [`train::Trainer`] / [`train::run`] (the seed's SGD recipe with checkpoints and resume;
+//! colour jitter, flips and [`photometric::Photometric`] blur, sensor noise and JPEG),
 //! [`eval::Confusion`] (recall, IoU and the row-normalised confusion matrix of the seed's
 //! table 7).
 //!
@@ -71,6 +72,7 @@ pub mod fast;
 pub mod image;
 pub mod init;
 pub mod model;
+pub mod photometric;
 pub mod refine;
 pub mod segmenter;
 pub mod size;

@@ -30,6 +30,7 @@ use crate::image::{
 };
 use crate::init::SeededVars;
 use crate::model::{DeepLabV3Plus, ModelConfig, fold_batch_norms};
+use crate::photometric::Photometric;
 use crate::weights::{self, PROGRESS_KEY};
 
 /// Hyper-parameters of a training run.
@@ -53,6 +54,10 @@ pub struct TrainOptions {
     pub seed: u64,
     /// Colour jitter and horizontal flips on training images.
     pub augment: bool,
+    /// Blur, sensor noise and JPEG on top of `augment`'s jitter ([`crate::photometric`]);
+    /// `None` (also what checkpoints written before it read as) leaves them out.
+    #[serde(default)]
+    pub photometric: Option<Photometric>,
     /// Train on random crops of this size (`width, height`, at the internal resolution)
     /// instead of whole images: the network is fully convolutional, and a quarter-size crop
     /// makes a step four times cheaper. `None` trains on whole images.
@@ -120,6 +125,7 @@ impl Default for TrainOptions {
             l2: 5e-3,
             seed: 1,
             augment: true,
+            photometric: Some(Photometric::default()),
             crop: None,
             class_weights: ClassWeighting::MedianFrequency,
             class_boost: Vec::new(),
@@ -303,15 +309,18 @@ pub fn median_frequency_weights(samples: &[Sample], classes: usize) -> Vec<f32> 
 /// less; no hue rotation, which would turn the orange cylinder red) and a horizontal flip
 /// with probability ½, applied to a copy of `s`.
 pub fn augment(s: &Sample, width: usize, height: usize, rng: &mut StdRng) -> Crop {
-    augment_crop(s, width, height, (width, height), rng)
+    augment_crop(s, width, height, (width, height), None, rng)
 }
 
-/// [`augment`] of a random `crop` (`width, height`) of `s` (`width × height`).
+/// [`augment`] of a random `crop` (`width, height`) of `s` (`width × height`), then the
+/// `photometric` effects if given (its draws come after all of the jitter's, so leaving it
+/// out reproduces the crops of a run without it).
 pub fn augment_crop(
     s: &Sample,
     width: usize,
     height: usize,
     crop: (usize, usize),
+    photometric: Option<&Photometric>,
     rng: &mut StdRng,
 ) -> Crop {
     let (cw, ch) = (crop.0.min(width), crop.1.min(height));
@@ -345,6 +354,9 @@ pub fn augment_crop(
                 *out = v.round().clamp(0.0, 255.0) as u8;
             }
         }
+    }
+    if let Some(p) = photometric {
+        p.apply(&mut rgb, cw, ch, rng);
     }
     Crop { rgb, depth, labels }
 }
@@ -658,7 +670,14 @@ impl Trainer {
                 .iter()
                 .map(|&j| {
                     if self.options.augment {
-                        augment_crop(&train[j], w, h, size, &mut rng)
+                        augment_crop(
+                            &train[j],
+                            w,
+                            h,
+                            size,
+                            self.options.photometric.as_ref(),
+                            &mut rng,
+                        )
                     } else {
                         let x0 = rng.random_range(0..=w - size.0);
                         let y0 = rng.random_range(0..=h - size.1);

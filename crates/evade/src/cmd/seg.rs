@@ -64,9 +64,13 @@ pub struct TrainArgs {
     /// Seed of the 60/20/20 split, shuffling and augmentation.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Train without colour jitter and flips.
+    /// Train without colour jitter and flips (and without the photometric effects).
     #[arg(long)]
     pub no_augment: bool,
+    /// Train without the photometric effects (blur, sensor noise, JPEG) on top of the colour
+    /// jitter; the shipped weights were trained without them.
+    #[arg(long)]
+    pub no_photometric: bool,
     /// Width multiplier of the network's channels.
     #[arg(long, default_value_t = ModelConfig::shipped().width)]
     pub width: f64,
@@ -379,6 +383,8 @@ fn train_cmd(a: &TrainArgs) -> Result<ExitCode> {
         l2: a.l2,
         seed: a.seed,
         augment: !a.no_augment,
+        photometric: (!a.no_augment && !a.no_photometric)
+            .then(evade_seg::photometric::Photometric::default),
         crop: a
             .crop
             .as_deref()
