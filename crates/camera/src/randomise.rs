@@ -9,7 +9,7 @@
 //! | `material` | per surface: diffuse albedo scale, Blinn–Phong specular strength and shininess |
 //! | `texture` | wood grain, value noise, printed checkers or stripes on the table and the wall |
 //! | `camera` | the camera pose per frame (a further ±3 cm, ±2°) and, per dataset, the intrinsics (focal lengths ±4 %, principal point ±1.5 %: one dataset is one camera, as a bag of it is) |
-//! | `depth` | the depth sensor's family: time of flight with random noise, dropout and flying-pixel rates, or active stereo (baseline 4–9.5 cm, disparity quantisation, occlusion holes); only with sensor noise on |
+//! | `depth` | the depth sensor's family: time of flight with random noise, dropout and flying-pixel rates and multipath in concave corners, or active stereo (baseline 4–9.5 cm, disparity quantisation, occlusion holes); only with sensor noise on |
 //! | `clutter` | 1–5 more unknown objects (distractors) on the table |
 //!
 //! The draws come from a generator of their own, seeded from the scene's seed, so a switch

@@ -203,6 +203,13 @@ pub struct Noise {
     pub flying: f64,
     /// How depth goes wrong beyond the noise above.
     pub family: DepthFamily,
+    /// Time-of-flight multipath gain (0: none): a pixel in a concave corner (a table meeting
+    /// a wall, an object standing on the table) also receives light by way of the other face,
+    /// which arrives late, so it reads deeper, by this times the corner's depth
+    /// ([`multipath_bias`]). Only for [`DepthFamily::TimeOfFlight`].
+    pub multipath: f64,
+    /// How far across the image the multipath reaches, pixels.
+    pub multipath_reach: usize,
 }
 
 impl Noise {
@@ -218,6 +225,8 @@ impl Noise {
             edge_jump: 0.03,
             flying: 0.5,
             family: DepthFamily::TimeOfFlight,
+            multipath: 0.0,
+            multipath_reach: 8,
         }
     }
 }
@@ -1002,7 +1011,49 @@ fn sensor_depth(
         }
         reading = z + rng.uniform() * (other - z);
     }
+    if noise.multipath > 0.0 {
+        reading += multipath_bias(noise, exact, width, height, u, v, z);
+    }
     reading + noise.depth_sigma_at_1m * reading * reading * rng.normal()
+}
+
+/// Neighbours farther than this in depth are another surface, not the other face of a corner.
+const MULTIPATH_CONTINUITY: f64 = 0.1;
+
+/// The time-of-flight multipath error of pixel `(u, v)` at exact depth `z`, metres (≥ 0).
+///
+/// A corner's depth is how far the pixel lies behind the chord between its neighbours
+/// `multipath_reach` pixels away on either side, taken along the image's rows, columns and
+/// diagonals: zero on a plane, positive in a concave corner (the deepest where the faces meet,
+/// fading over the reach), negative on a convex edge (no second bounce, no error). Neighbours
+/// across a depth discontinuity (more than 10 cm away in depth) or without a depth do not count.
+/// This is the shape of the Kinect v2's multipath error — deeper readings in concave corners,
+/// centimetres at most — not a light-transport simulation.
+pub fn multipath_bias(
+    noise: &Noise,
+    exact: &[f32],
+    width: usize,
+    height: usize,
+    u: usize,
+    v: usize,
+    z: f64,
+) -> f64 {
+    let r = noise.multipath_reach.max(1) as isize;
+    let at = |du: isize, dv: isize| -> Option<f64> {
+        let (x, y) = (u as isize + du, v as isize + dv);
+        if x < 0 || y < 0 || x >= width as isize || y >= height as isize {
+            return None;
+        }
+        let zn = f64::from(exact[y as usize * width + x as usize]).abs();
+        (zn > 0.0 && (zn - z).abs() <= MULTIPATH_CONTINUITY).then_some(zn)
+    };
+    let mut corner = 0.0f64;
+    for (du, dv) in [(r, 0), (0, r), (r, r), (r, -r)] {
+        if let (Some(a), Some(b)) = (at(du, dv), at(-du, -dv)) {
+            corner = corner.max(z - 0.5 * (a + b));
+        }
+    }
+    noise.multipath * corner
 }
 
 /// An active-stereo reading of pixel `(u, v)` at exact depth `z`, the left imager being the
@@ -1092,6 +1143,40 @@ mod tests {
             f64::from(exact[u]),
             fx
         ) > 0.0));
+    }
+
+    #[test]
+    fn multipath_deepens_concave_corners_only() {
+        let width = 101;
+        let noise = Noise {
+            multipath: 2.0,
+            multipath_reach: 6,
+            ..Noise::kinect_v2(1)
+        };
+        let bias = |exact: &[f32], u: usize| {
+            multipath_bias(&noise, exact, width, 1, u, 0, f64::from(exact[u]).abs())
+        };
+        // A concave corner at column 50 (its faces recede 1 cm per pixel towards it).
+        let corner: Vec<f32> = (0..width)
+            .map(|u| 2.0 - 0.01 * (u as f32 - 50.0).abs())
+            .collect();
+        // Deepest at the crease: 6 px × 1 cm behind the chord, times the gain.
+        assert!(
+            (bias(&corner, 50) - 0.12).abs() < 1e-6,
+            "{}",
+            bias(&corner, 50)
+        );
+        assert!(bias(&corner, 53) > 0.0 && bias(&corner, 53) < bias(&corner, 50));
+        // Flat beyond the reach.
+        assert!(bias(&corner, 20).abs() < 1e-6 && bias(&corner, 80).abs() < 1e-6);
+        // A convex ridge and a plane: nothing.
+        let ridge: Vec<f32> = corner.iter().map(|z| 3.0 - z).collect();
+        assert!((0..width).all(|u| bias(&ridge, u) <= 1e-6));
+        // A depth step (a foreground edge) is no corner.
+        let step: Vec<f32> = (0..width).map(|u| if u < 50 { 2.0 } else { 1.0 }).collect();
+        assert!((0..width).all(|u| bias(&step, u) == 0.0));
+        // Off by default, and the readings then are the old ones.
+        assert_eq!(Noise::kinect_v2(1).multipath, 0.0);
     }
 
     #[test]

@@ -655,6 +655,8 @@ pub fn random_scene(seed: u64, params: &RandomSceneParams) -> SampledScene {
             noise.depth_sigma_at_1m *= dr.random_range(0.6..2.0);
             noise.flying = dr.random_range(0.2..0.9);
             noise.edge_jump = dr.random_range(0.02..0.05);
+            noise.multipath = dr.random_range(0.5..3.0);
+            noise.multipath_reach = dr.random_range(4..=12);
         } else {
             noise.depth_sigma_at_1m = dr.random_range(0.0005..0.002);
             noise.family = DepthFamily::Stereo {

@@ -93,7 +93,7 @@ pub struct DatasetArgs {
     /// (obj1/obj2 paint across the configured colour ranges), `light` (direction, intensity,
     /// ambient, a second light, background), `material` (diffuse, specular, shininess),
     /// `texture` (wood grain, noise, printed patterns on table and wall), `camera` (pose and
-    /// intrinsics jitter), `depth` (time-of-flight or stereo depth errors; needs noise on),
+    /// intrinsics jitter), `depth` (time-of-flight errors with multipath in concave corners, or stereo quantisation and holes; needs noise on),
     /// `clutter` (distractor unknown objects). Seeded by --seed.
     #[arg(long, default_value = "all", value_name = "LIST", value_parser = parse_randomise)]
     pub randomise: Randomisation,
