@@ -197,6 +197,32 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> (f64, Vec<f64>) {
     (step, ticks)
 }
 
+/// `lo..hi` widened to whole "nice" steps, with the step: of the steps [`nice_ticks`] picks
+/// for 5 to 8 intervals, the one whose widened range is the tightest (the fewest intervals on a
+/// tie), so a range just over a round number (±6.8 rad) becomes −8..8 in steps of 2 rather
+/// than −10..10 in steps of 5, which would leave a third of the plot empty.
+pub(crate) fn nice_range(lo: f64, hi: f64) -> (f64, f64, f64) {
+    let mut best: Option<(f64, f64, f64)> = None;
+    for target in 5..=8 {
+        let (step, _) = nice_ticks(lo, hi, target);
+        let (l, h) = ((lo / step).floor() * step, (hi / step).ceil() * step);
+        if best.is_none_or(|(bl, bh, _)| h - l < (bh - bl) * (1.0 - 1e-9)) {
+            best = Some((l, h, step));
+        }
+    }
+    best.unwrap_or((lo, hi, 1.0))
+}
+
+/// The logarithmic duration axis (milliseconds) from the decade at or below `min_positive` to
+/// the decade at or above `max`. The lower end sits a hair below its decade: plotters places
+/// the first tick at `10^ceil(log10(start))`, and `log10(1e-4)` rounds to −3.999…, which
+/// would drop the axis' first label.
+pub(crate) fn log_axis_range(min_positive: f64, max: f64) -> (f64, f64) {
+    let lo = 10f64.powf(min_positive.log10().floor()) * (1.0 - 1e-9);
+    let hi = 10f64.powf(max.log10().ceil());
+    (lo, hi.max(lo * 10.0))
+}
+
 /// Formats a tick value with as many decimals as the step needs; never prints `-0`.
 pub fn format_tick(value: f64, step: f64) -> String {
     let decimals = if step >= 1.0 || step <= 0.0 || !step.is_finite() {
@@ -292,12 +318,8 @@ impl LineChart {
             let pad = (y_data_lo.abs() * 0.1).max(0.5);
             (y_data_lo - pad, y_data_hi + pad)
         };
-        let (y_step, _) = nice_ticks(y_lo, y_hi, 6);
-        let (y_lo, y_hi) = (
-            (y_lo / y_step).floor() * y_step,
-            (y_hi / y_step).ceil() * y_step,
-        );
-        let (_, y_ticks) = nice_ticks(y_lo, y_hi, 6);
+        let (y_lo, y_hi, y_step) = nice_range(y_lo, y_hi);
+        let (_, y_ticks) = nice_ticks(y_lo, y_hi, ((y_hi - y_lo) / y_step).round() as usize);
         let (x_step, x_ticks) = nice_ticks(x_lo, x_hi, 8);
         let title = self.title.as_str();
         render_with(title, self.size, |root| {
@@ -833,8 +855,7 @@ pub fn timing_chart(title: &str, stages: &[TimingStage]) -> Result<RgbImage, Rep
             .x_label_area_size(pxu(52))
             .y_label_area_size(label_area);
         if logarithmic {
-            let lo = 10f64.powf(min_positive.log10().floor());
-            let hi = 10f64.powf(max.log10().ceil());
+            let (lo, hi) = log_axis_range(min_positive, max);
             let chart = builder
                 .build_cartesian_2d((lo..hi).log_scale(), y_range)
                 .map_err(&err)?;
@@ -944,6 +965,94 @@ mod tests {
         check_ticks(-3.0, 3.0, 1.0, &[-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0]);
         check_ticks(0.01, 0.05, 0.01, &[0.01, 0.02, 0.03, 0.04, 0.05]);
         check_ticks(5.0, 5.0, 1.0, &[5.0]);
+    }
+
+    #[test]
+    fn ranges_widen_to_the_tightest_nice_step() {
+        // Joint limits ±2π with padding: −8..8 by 2, not −10..10 by 5.
+        assert_eq!(nice_range(-6.8, 6.8), (-8.0, 8.0, 2.0));
+        assert_eq!(nice_range(-3.4, 3.4), (-4.0, 4.0, 2.0));
+        assert_eq!(nice_range(0.0, 10.0), (0.0, 10.0, 2.0));
+    }
+
+    proptest::proptest! {
+        /// The widened range holds the input, ends on whole steps and is never wider than
+        /// widening to the 6-interval step (the rule it replaced).
+        #[test]
+        fn nice_range_covers_and_is_no_looser_than_six_intervals(
+            lo in -1e4f64..1e4,
+            span in 1e-3f64..1e4,
+        ) {
+            let hi = lo + span;
+            let (l, h, step) = nice_range(lo, hi);
+            proptest::prop_assert!(l <= lo && h >= hi, "{l}..{h} for {lo}..{hi}");
+            for end in [l, h] {
+                let k = end / step;
+                proptest::prop_assert!((k - k.round()).abs() < 1e-6, "{end} not a multiple of {step}");
+            }
+            let (six, _) = nice_ticks(lo, hi, 6);
+            let old = (hi / six).ceil() * six - (lo / six).floor() * six;
+            proptest::prop_assert!(h - l <= old * (1.0 + 1e-9), "{} wider than {old}", h - l);
+        }
+    }
+
+    #[test]
+    fn the_log_axis_labels_its_lowest_decade() {
+        use plotters::coord::combinators::LogCoord;
+        for (min, max) in [(0.00095, 3390.0), (0.0776, 7210.0), (0.5, 80.0), (3.0, 2000.0)] {
+            let (lo, hi) = log_axis_range(min, max);
+            let decade = 10f64.powf(min.log10().floor());
+            assert!(lo <= min && hi >= max, "{lo}..{hi} for {min}..{max}");
+            let coord: LogCoord<f64> = (lo..hi).log_scale().into();
+            let ticks = coord.key_points(12);
+            assert!(
+                ticks.first().is_some_and(|t| (t / decade - 1.0).abs() < 1e-9),
+                "{min}..{max}: ticks {ticks:?} do not start at {decade}"
+            );
+        }
+    }
+
+    /// Columns `x0..x1` of `image` holding `color`, and the mean row of those pixels.
+    fn color_in_columns(image: &RgbImage, color: Rgb, x0: usize, x1: usize) -> (usize, f64) {
+        let (mut n, mut rows) = (0, 0.0);
+        for y in 0..image.height() {
+            for x in x0..x1.min(image.width()) {
+                let i = (y * image.width() + x) * 3;
+                if image.data()[i..i + 3] == color.0 {
+                    n += 1;
+                    rows += y as f64;
+                }
+            }
+        }
+        (n, if n > 0 { rows / n as f64 } else { f64::NAN })
+    }
+
+    #[test]
+    fn line_charts_have_a_legend_beside_the_plot_and_labelled_axes() {
+        let (t, q, _) = ramp();
+        let image = joint_angle_chart("angles", &t, &q, None).unwrap();
+        let (w, h) = (image.width(), image.height());
+        // The legend column is the last ~80 px ("J1".."J6" and a 28-px line sample); the data
+        // lie left of it. Every joint is in both, and the legend lists J1..J6 top to bottom.
+        let mut legend_rows = Vec::new();
+        for (j, color) in JOINT_COLORS.into_iter().enumerate() {
+            let (in_legend, row) = color_in_columns(&image, color, w - 80, w);
+            let (in_plot, _) = color_in_columns(&image, color, 80, w - 100);
+            assert!(in_legend > 20, "J{} missing from the legend ({in_legend} px)", j + 1);
+            assert!(in_plot > 200, "J{} missing from the plot ({in_plot} px)", j + 1);
+            legend_rows.push(row);
+        }
+        assert!(legend_rows.windows(2).all(|r| r[0] < r[1]), "{legend_rows:?}");
+        // Tick labels and axis titles: ink left of the plot and under it.
+        let (left, _) = color_in_columns(&image, INK, 0, 70);
+        assert!(left > 50, "no y tick labels or axis title ({left} px)");
+        let bottom = (h - 60..h)
+            .flat_map(|y| (0..w).map(move |x| (y * w + x) * 3))
+            .filter(|i| image.data()[*i..*i + 3] == INK.0)
+            .count();
+        assert!(bottom > 50, "no x tick labels or axis title ({bottom} px)");
+        // Outside the plot, the legend and the labels, the picture is background.
+        assert_eq!(image.data()[..3], BACKGROUND.0);
     }
 
     #[test]
