@@ -164,7 +164,7 @@ pub fn serialize_tensors(
             .map_err(|e| SegError::Internal(format!("{e:?}")))?;
         views.push((name.clone(), view));
     }
-    safetensors::tensor::serialize(views, &Some(metadata.clone()))
+    safetensors::tensor::serialize(views, Some(metadata.clone()))
         .map_err(|e| SegError::Internal(format!("{e:?}")))
 }
 
