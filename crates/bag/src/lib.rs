@@ -42,6 +42,13 @@
 //! participant (it reads and writes files), no lz4 chunks (refused with a message saying how to
 //! convert the bag), no `compressed` image transport, no unregistered depth.
 //!
+//! Why the CDR codec is hand-written: evade reads and writes five message types, the reader
+//! must name the field a short or corrupt payload breaks at (a bad bag is refused at open,
+//! naming topic, message index and field), and image data should be a slice borrowed from the
+//! chunk, not a copy. [`cdr::CdrReader`] does that in about 200 lines and is fuzzed. A
+//! serde-based CDR crate (`cdr`, last released 2021; RustDDS's `cdr-encoding`, maintained)
+//! would need serde types for each message; a ROS client crate (`r2r`) needs a ROS install.
+//!
 //! ```
 //! use evade_bag::{Bag, BagOptions, BagRecorder, RecorderOptions};
 //! use evade_camera::{RenderOptions, TimedFrame, scenario};

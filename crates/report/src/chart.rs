@@ -999,14 +999,21 @@ mod tests {
     #[test]
     fn the_log_axis_labels_its_lowest_decade() {
         use plotters::coord::combinators::LogCoord;
-        for (min, max) in [(0.00095, 3390.0), (0.0776, 7210.0), (0.5, 80.0), (3.0, 2000.0)] {
+        for (min, max) in [
+            (0.00095, 3390.0),
+            (0.0776, 7210.0),
+            (0.5, 80.0),
+            (3.0, 2000.0),
+        ] {
             let (lo, hi) = log_axis_range(min, max);
             let decade = 10f64.powf(min.log10().floor());
             assert!(lo <= min && hi >= max, "{lo}..{hi} for {min}..{max}");
             let coord: LogCoord<f64> = (lo..hi).log_scale().into();
             let ticks = coord.key_points(12);
             assert!(
-                ticks.first().is_some_and(|t| (t / decade - 1.0).abs() < 1e-9),
+                ticks
+                    .first()
+                    .is_some_and(|t| (t / decade - 1.0).abs() < 1e-9),
                 "{min}..{max}: ticks {ticks:?} do not start at {decade}"
             );
         }
@@ -1038,11 +1045,22 @@ mod tests {
         for (j, color) in JOINT_COLORS.into_iter().enumerate() {
             let (in_legend, row) = color_in_columns(&image, color, w - 80, w);
             let (in_plot, _) = color_in_columns(&image, color, 80, w - 100);
-            assert!(in_legend > 20, "J{} missing from the legend ({in_legend} px)", j + 1);
-            assert!(in_plot > 200, "J{} missing from the plot ({in_plot} px)", j + 1);
+            assert!(
+                in_legend > 20,
+                "J{} missing from the legend ({in_legend} px)",
+                j + 1
+            );
+            assert!(
+                in_plot > 200,
+                "J{} missing from the plot ({in_plot} px)",
+                j + 1
+            );
             legend_rows.push(row);
         }
-        assert!(legend_rows.windows(2).all(|r| r[0] < r[1]), "{legend_rows:?}");
+        assert!(
+            legend_rows.windows(2).all(|r| r[0] < r[1]),
+            "{legend_rows:?}"
+        );
         // Tick labels and axis titles: ink left of the plot and under it.
         let (left, _) = color_in_columns(&image, INK, 0, 70);
         assert!(left > 50, "no y tick labels or axis title ({left} px)");
