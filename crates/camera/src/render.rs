@@ -1018,7 +1018,9 @@ fn sensor_depth(
 }
 
 /// Neighbours farther than this in depth are another surface, not the other face of a corner.
-const MULTIPATH_CONTINUITY: f64 = 0.1;
+const MULTIPATH_CONTINUITY: f64 = 0.05;
+/// The largest multipath error, metres (the Kinect v2's reach a few centimetres in corners).
+const MULTIPATH_MAX: f64 = 0.04;
 
 /// The time-of-flight multipath error of pixel `(u, v)` at exact depth `z`, metres (≥ 0).
 ///
@@ -1026,7 +1028,8 @@ const MULTIPATH_CONTINUITY: f64 = 0.1;
 /// `multipath_reach` pixels away on either side, taken along the image's rows, columns and
 /// diagonals: zero on a plane, positive in a concave corner (the deepest where the faces meet,
 /// fading over the reach), negative on a convex edge (no second bounce, no error). Neighbours
-/// across a depth discontinuity (more than 10 cm away in depth) or without a depth do not count.
+/// across a depth discontinuity (more than 5 cm away in depth) or without a depth do not count,
+/// and the error is at most 4 cm.
 /// This is the shape of the Kinect v2's multipath error — deeper readings in concave corners,
 /// centimetres at most — not a light-transport simulation.
 pub fn multipath_bias(
@@ -1053,7 +1056,7 @@ pub fn multipath_bias(
             corner = corner.max(z - 0.5 * (a + b));
         }
     }
-    noise.multipath * corner
+    (noise.multipath * corner).min(MULTIPATH_MAX)
 }
 
 /// An active-stereo reading of pixel `(u, v)` at exact depth `z`, the left imager being the
@@ -1156,19 +1159,26 @@ mod tests {
         let bias = |exact: &[f32], u: usize| {
             multipath_bias(&noise, exact, width, 1, u, 0, f64::from(exact[u]).abs())
         };
-        // A concave corner at column 50 (its faces recede 1 cm per pixel towards it).
+        // A concave corner at column 50 (its faces recede 2.5 mm per pixel towards it).
         let corner: Vec<f32> = (0..width)
-            .map(|u| 2.0 - 0.01 * (u as f32 - 50.0).abs())
+            .map(|u| 2.0 - 0.0025 * (u as f32 - 50.0).abs())
             .collect();
-        // Deepest at the crease: 6 px × 1 cm behind the chord, times the gain.
+        // Deepest at the crease: 6 px × 2.5 mm behind the chord, times the gain.
         assert!(
-            (bias(&corner, 50) - 0.12).abs() < 1e-6,
+            (bias(&corner, 50) - 0.03).abs() < 1e-5,
             "{}",
             bias(&corner, 50)
         );
         assert!(bias(&corner, 53) > 0.0 && bias(&corner, 53) < bias(&corner, 50));
         // Flat beyond the reach.
-        assert!(bias(&corner, 20).abs() < 1e-6 && bias(&corner, 80).abs() < 1e-6);
+        assert!(bias(&corner, 20).abs() < 1e-5 && bias(&corner, 80).abs() < 1e-5);
+        // Capped: a sharper corner reads at most 4 cm deeper.
+        let sharp: Vec<f32> = corner.iter().map(|z| 2.0 - 3.0 * (2.0 - z)).collect();
+        assert!(
+            (bias(&sharp, 50) - 0.04).abs() < 1e-5,
+            "{}",
+            bias(&sharp, 50)
+        );
         // A convex ridge and a plane: nothing.
         let ridge: Vec<f32> = corner.iter().map(|z| 3.0 - z).collect();
         assert!((0..width).all(|u| bias(&ridge, u) <= 1e-6));

@@ -23,6 +23,10 @@
 //! error cannot be told from the wall by any filter. Query points that are not measurements
 //! (a shadow's cells) use the fixed tolerance only: [`StructureFilter::is_static`] against
 //! [`StructureFilter::is_static_measured`].
+//!
+//! For the same reason a measured point *behind* a box — its viewing ray passed through the
+//! box before reaching it — is a depth error (time-of-flight multipath in a corner reads
+//! several centimetres deep), not an obstacle: the static boxes are solid.
 
 use glam::{DMat3, DVec3, Mat3, Vec3};
 use serde::{Deserialize, Serialize};
@@ -145,6 +149,15 @@ impl PreparedBox {
         (t0 > 0.0).then_some(r - t0)
     }
 
+    /// Whether the viewing ray passes through the box itself before it reaches `p` (at range
+    /// `r`): `p` lies behind the box, where a solid box lets nothing be seen.
+    #[inline]
+    fn hides(&self, viewpoint: Vec3, p: Vec3, r: f32) -> bool {
+        let o = self.local(viewpoint);
+        let l = self.local(p);
+        matches!(self.slab(o, (l - o) / r), Some((t0, t1)) if t0 > 0.0 && t1 < r)
+    }
+
     /// Whether the viewing ray meets the box itself between range `r` (where `p` is) and
     /// `r + tolerance`: `p` is at most `tolerance` in front of the box along its ray.
     #[inline]
@@ -191,7 +204,8 @@ impl Default for DepthNoiseParams {
 /// stereo sensors does (`coefficient · r²`, capped).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct DepthNoise {
-    viewpoint: Vec3,
+    /// Where the frame was seen from; `None` until measured (or with the measurement off).
+    viewpoint: Option<Vec3>,
     /// Metres of tolerance per square metre of range.
     pub coefficient: f32,
     /// The cap, metres.
@@ -294,7 +308,7 @@ impl StructureFilter {
             0.0
         };
         self.noise = DepthNoise {
-            viewpoint,
+            viewpoint: (cap > 0.0).then_some(viewpoint),
             coefficient,
             cap,
             samples,
@@ -315,20 +329,22 @@ impl StructureFilter {
     }
 
     /// Whether the measured point belongs to the static cell: within the fixed tolerance of a
-    /// box, or in front of one along its viewing ray by no more than the measured depth noise
-    /// at its range.
+    /// box, in front of one along its viewing ray by no more than the measured depth noise at
+    /// its range, or behind one (a depth error: the boxes are solid). The last two once the
+    /// noise is measured ([`Self::measure_depth_noise`]).
     #[inline]
     pub fn is_static_measured(&self, p: Vec3) -> bool {
         if self.is_static(p) {
             return true;
         }
-        if self.noise.coefficient <= 0.0 {
+        let Some(vp) = self.noise.viewpoint else {
             return false;
-        }
-        let vp = self.noise.viewpoint;
+        };
         let r = (p - vp).length();
         let t = self.noise.tolerance_at(r);
-        t > 0.0 && self.boxes.iter().any(|b| b.just_in_front(vp, p, r, t))
+        self.boxes
+            .iter()
+            .any(|b| (t > 0.0 && b.just_in_front(vp, p, r, t)) || b.hides(vp, p, r))
     }
 
     /// Whether the point lies on (within the padding of) the robot.
@@ -414,6 +430,9 @@ mod tests {
         assert!(!f.is_structure(Vec3::new(0.7, -0.145, 0.3)));
         // A point 3 cm in front is the wall for a measured point, not for a query point.
         let p = Vec3::new(0.1, -0.145, 0.3);
+        assert!(f.is_static_measured(p) && !f.is_static(p));
+        // Behind the wall (beyond its back face and tolerance): a depth error.
+        let p = Vec3::new(0.1, -0.3, 0.3);
         assert!(f.is_static_measured(p) && !f.is_static(p));
     }
 
