@@ -35,6 +35,9 @@
 //!   seeded.
 //! - [`dataset`]: parallel, resumable generation of labelled datasets (`frame_000000/`, …).
 //! - [`sheet`]: contact sheets (colour | depth | labels) for people to look at.
+//! - [`script`]: a scene file's `[[script]]` section (objects that appear, move and leave at
+//!   given times, for the simulated camera), [`script::load_scene_with_script`]; errors name
+//!   the file, the entry and the field.
 //! - [`source`]: [`FrameSource`], the one trait every stream of frames implements (simulated
 //!   camera, frame-directory sequences, bags, camera drivers), with [`TimedFrame`]'s capture
 //!   stamp and optional capture joints; what a driver must provide is documented there.
@@ -73,6 +76,7 @@ pub mod labels;
 pub mod randomise;
 pub mod render;
 pub mod scenario;
+pub mod script;
 pub mod sequence;
 pub mod sheet;
 pub mod sim_source;

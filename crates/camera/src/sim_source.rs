@@ -60,16 +60,18 @@ pub fn scene_at(cell: &Scene, script: &[ScriptedObject], t: f64) -> Scene {
     scene
 }
 
-/// A scripted object as written in a configuration file (`[[camera.script]]`):
+/// A scripted object as written in a scene file (`[[script]]`, read by [`crate::script`]) or
+/// in `evade run`'s configuration (`[[camera.script]]`, the older place):
 ///
 /// ```toml
-/// [[camera.script]]
+/// [[script]]
 /// name = "forearm"
 /// shape = "cylinder"      # cylinder | box | sphere
 /// radius = 0.045          # cylinder, sphere
 /// height = 0.3            # cylinder
 /// # size = [0.1, 0.1, 0.2]  # box
 /// position = [0.5, -0.6, 0.25]
+/// rpy = [0.0, 0.0, 0.0]   # optional
 /// velocity = [0.0, 0.5, 0.0]  # m/s, default at rest
 /// appear_s = 1.0
 /// leave_s = 5.0           # optional
@@ -92,6 +94,9 @@ pub struct ScriptEntry {
     pub size: Option<[f64; 3]>,
     /// Centre at `appear_s`, m (base frame).
     pub position: [f64; 3],
+    /// Orientation, roll-pitch-yaw, rad (default upright, axes of the base frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rpy: Option<[f64; 3]>,
     /// Velocity, m/s.
     #[serde(default)]
     pub velocity: [f64; 3],
@@ -105,13 +110,17 @@ pub struct ScriptEntry {
 impl ScriptEntry {
     /// The scripted object, or an error naming the entry and what is wrong.
     pub fn to_scripted(&self) -> Result<ScriptedObject, CameraError> {
-        let bad = |m: String| CameraError::InvalidArgument(format!("script `{}`: {m}", self.name));
-        let positive = |v: Option<f64>, what: &str| match v {
+        self.scripted().map_err(|(field, m)| {
+            CameraError::InvalidArgument(format!("script `{}`.{field}: {m}", self.name))
+        })
+    }
+
+    /// The scripted object, or the field that is wrong and what is wrong with it.
+    pub fn scripted(&self) -> Result<ScriptedObject, (&'static str, String)> {
+        let positive = |v: Option<f64>, what: &'static str| match v {
             Some(x) if x.is_finite() && x > 0.0 => Ok(x),
-            Some(x) => Err(bad(format!(
-                "{what} = {x} must be a positive number of metres"
-            ))),
-            None => Err(bad(format!("a {} needs `{what}`", self.shape))),
+            Some(x) => Err((what, format!("{x} must be a positive number of metres"))),
+            None => Err((what, format!("a {} needs `{what}`", self.shape))),
         };
         let shape = match self.shape.as_str() {
             "cylinder" => Shape::Cylinder {
@@ -122,7 +131,9 @@ impl ScriptEntry {
                 radius: positive(self.radius, "radius")?,
             },
             "box" => {
-                let s = self.size.ok_or_else(|| bad("a box needs `size`".into()))?;
+                let s = self
+                    .size
+                    .ok_or_else(|| ("size", "a box needs `size`".to_string()))?;
                 for v in s {
                     positive(Some(v), "size")?;
                 }
@@ -131,32 +142,44 @@ impl ScriptEntry {
                 }
             }
             other => {
-                return Err(bad(format!(
-                    "shape `{other}`: expected cylinder, box or sphere"
-                )));
+                return Err((
+                    "shape",
+                    format!("`{other}`: expected cylinder, box or sphere"),
+                ));
             }
         };
-        if self
-            .position
-            .iter()
-            .chain(&self.velocity)
-            .any(|v| !v.is_finite())
-        {
-            return Err(bad("position and velocity must be finite".into()));
+        let finite = |v: &[f64; 3], what: &'static str| {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err((what, format!("{v:?} must be finite")))
+            }
+        };
+        finite(&self.position, "position")?;
+        finite(&self.velocity, "velocity")?;
+        if let Some(rpy) = &self.rpy {
+            finite(rpy, "rpy")?;
         }
         if !(self.appear_s.is_finite() && self.appear_s >= 0.0) {
-            return Err(bad(format!("appear_s = {} must be >= 0", self.appear_s)));
+            return Err(("appear_s", format!("{} must be >= 0 s", self.appear_s)));
         }
         if let Some(l) = self.leave_s
             && !(l.is_finite() && l > self.appear_s)
         {
-            return Err(bad(format!("leave_s = {l} must be after appear_s")));
+            return Err((
+                "leave_s",
+                format!("{l} must be after appear_s = {}", self.appear_s),
+            ));
         }
+        let pose = match self.rpy {
+            Some(rpy) => Pose::from_rpy(self.position, rpy),
+            None => Pose::from_translation(DVec3::from_array(self.position)),
+        };
         Ok(ScriptedObject {
             object: Object {
                 name: self.name.clone(),
                 shape,
-                pose: Pose::from_translation(DVec3::from_array(self.position)),
+                pose,
                 label: Some("unknown".into()),
                 color: Some([70, 110, 200]),
             },
@@ -356,6 +379,7 @@ mod tests {
             height: Some(0.3),
             size: None,
             position: [0.5, 0.0, 0.2],
+            rpy: None,
             velocity: [0.0, 1.0, 0.0],
             appear_s: 1.0,
             leave_s: Some(2.0),

@@ -291,6 +291,11 @@ struct SceneFile {
     robot: RobotFile,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     objects: Vec<ObjectFile>,
+    /// `[[script]]`: objects that appear, move and leave (the simulated camera's; parsed and
+    /// checked by `evade_camera::script`, skipped here so that every scene reader accepts a
+    /// scene file that has one).
+    #[serde(default, skip_serializing, rename = "script")]
+    _script: Option<serde::de::IgnoredAny>,
 }
 
 #[derive(Debug, Default, Serialize, Deserialize)]
@@ -667,6 +672,7 @@ impl Scene {
                     shape: o.shape.clone(),
                 })
                 .collect(),
+            _script: None,
         }
     }
 

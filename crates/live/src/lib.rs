@@ -71,6 +71,7 @@ pub mod latency;
 pub mod priority;
 pub mod rebase;
 pub mod record;
+pub mod fuse;
 mod run;
 pub mod scene4;
 pub mod stages;

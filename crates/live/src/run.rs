@@ -6,14 +6,14 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
 
 use evade_camera::{Frame, FrameSource, SourceError};
-use evade_geometry::{CollisionWorld, RobotBody, Scene};
+use evade_geometry::{RobotBody, Scene};
 use evade_kinematics::{Arm, Joints};
 use evade_planner::{Goal, Trajectory};
 use evade_seg::Segmenter;
 use evade_ur::execute::{Endpoints, ExecuteOptions, ExecutionReport, Method, RobotLink};
 use evade_ur::primary::PrimaryClient;
 use evade_ur::script::stop_program;
-use evade_vision::memory::{TrackedObstacle, WorldConfig, WorldModel};
+use evade_vision::memory::{TrackedObstacle, WorldConfig};
 use evade_vision::{Obstacle, ObstacleLabel, PerceptionConfig};
 use serde::Serialize;
 
@@ -641,8 +641,7 @@ struct PlanWorld<'a> {
 /// The worlds of one snapshot to plan in: with the plan clearance, and without it (when the
 /// arm or its goal stands closer than the clearance to something).
 struct Worlds {
-    clear: CollisionWorld,
-    tight: CollisionWorld,
+    plan: crate::fuse::PlanWorlds,
     /// The snapshot's obstacles and the camera's position (base frame), for
     /// [`crate::uncover`].
     tracked: Vec<TrackedObstacle>,
@@ -650,6 +649,14 @@ struct Worlds {
 }
 
 impl PlanWorld<'_> {
+    /// The horizon of plans: the arm moving at the fastest joint speed the motion settings
+    /// allow, on a frame `age` s old.
+    fn horizon(&self, age: f64) -> f64 {
+        let model = &self.inputs.arm.model;
+        let fastest = model.max_speed.map(|v| v * self.inputs.motion.speed_scale);
+        self.margin.horizon(age, self.period, &fastest)
+    }
+
     /// The worlds of a snapshot: its tracked obstacles, the frame's joints and age, and the
     /// camera's position (kept for [`crate::uncover`]).
     fn world(
@@ -659,26 +666,18 @@ impl PlanWorld<'_> {
         age: f64,
         camera: glam::DVec3,
     ) -> Result<Worlds, LiveError> {
-        let model = &self.inputs.arm.model;
-        let fastest = model.max_speed.map(|v| v * self.inputs.motion.speed_scale);
-        let horizon = self.margin.horizon(age, self.period, &fastest);
-        let build = |margin: &Margin| {
-            check_world(
-                self.inputs.cell,
-                &tracked,
-                self.inputs.body,
-                at,
-                self.inputs.motion.padding,
-                margin,
-                horizon,
-            )
-        };
+        let worlds = crate::fuse::plan_worlds(
+            self.inputs.cell,
+            &tracked,
+            self.inputs.body,
+            at,
+            self.inputs.motion.padding,
+            &self.margin,
+            self.clearance,
+            self.horizon(age),
+        )?;
         Ok(Worlds {
-            clear: build(&Margin {
-                constant: self.margin.constant + self.clearance,
-                ..self.margin
-            })?,
-            tight: build(&self.margin)?,
+            plan: worlds,
             tracked,
             camera,
         })
@@ -814,8 +813,8 @@ fn executor(
         let target = detour.map_or_else(|| goal.clone(), Goal::Joints);
         let given = if attempt == 0 && detour.is_none() {
             inputs.first.as_ref().and_then(|(t, w)| {
-                let v = stages::validate(t.clone(), inputs.arm, &world.clear)
-                    .or_else(|_| stages::validate(t.clone(), inputs.arm, &world.tight))
+                let v = stages::validate(t.clone(), inputs.arm, &world.plan.clear)
+                    .or_else(|_| stages::validate(t.clone(), inputs.arm, &world.plan.tight))
                     .ok()?;
                 Some((t.clone(), w.clone(), v))
             })
@@ -826,18 +825,7 @@ fn executor(
         let planned = if let Some((trajectory, waypoints, v)) = given {
             Ok((trajectory, waypoints, 0.0, v))
         } else {
-            let attempt_in = |w: &CollisionWorld| {
-                if !w.is_free(&q) {
-                    return Err(LiveError::Plan(
-                        "the arm's own configuration is within an obstacle's margin".into(),
-                    ));
-                }
-                stages::plan_motion(w, inputs.arm, &q, &target, &motion).and_then(|p| {
-                    let v = stages::validate(p.trajectory.clone(), inputs.arm, w)?;
-                    Ok((p.trajectory, p.plan.path.waypoints, p.plan.stats.plan_us, v))
-                })
-            };
-            attempt_in(&world.clear).or_else(|_| attempt_in(&world.tight))
+            crate::fuse::plan_in(&world.plan, inputs.arm, &q, &target, &motion)
         };
         let (trajectory, waypoints, plan_us, validated) = match planned {
             Ok(p) => p,
@@ -1019,7 +1007,7 @@ fn look_from(
     let found = crate::uncover::viewpoint(
         inputs.body,
         &inputs.arm.model,
-        &world.tight,
+        &world.plan.tight,
         q,
         &hidden,
         world.camera,
@@ -1085,8 +1073,7 @@ fn frame_loop(
     let clock = inputs.clock;
     let period = source.period().unwrap_or(1.0 / 30.0);
     let stall_limit = config.stall_periods * period;
-    let static_cell = stages::static_objects(inputs.cell);
-    let mut model = WorldModel::new(config.world);
+    let mut fusion = crate::fuse::Fusion::new(inputs.cell, config.world);
     // Until the first usable frame the stall limit is the startup allowance (the arm does not
     // move before a plan, and a plan needs frames).
     let mut last_used = clock.now();
@@ -1161,21 +1148,15 @@ fn frame_loop(
         last_stamp = tf.stamp;
         // The CNN's fits that arrived meanwhile.
         while let Ok((fits, age)) = cnn_rx.try_recv() {
-            model.adopt_known(&fits);
+            fusion.model.adopt_known(&fits);
             lock(&shared.counters).cnn_results += 1;
             lock(&shared.cnn_ages).push(age);
         }
-        let perceived = stages::perceive_labelled(
-            &tf.frame,
-            &joints,
-            inputs.body,
-            &static_cell,
-            None,
-            inputs.perception,
-        )?;
-        let t_perceived = clock.now();
-        let spheres = evade_vision::robot_spheres(inputs.body, &joints);
-        let update = model.update(&tf.frame, tf.stamp, &perceived.obstacles, &spheres);
+        let t_start = clock.now();
+        let (perceived, update) =
+            fusion.fuse(&tf.frame, tf.stamp, &joints, inputs.body, inputs.perception)?;
+        // Perception's own clock; the world model's update is the rest, up to `t_fused`.
+        let t_perceived = t_start + perceived.total_s;
         let qd = history.latest().map_or([0.0; 6], |s| s.qd);
         let horizon = config.margin.horizon(clock.now() - tf.stamp, period, &qd);
         let world = check_world(

@@ -3,10 +3,13 @@
 //! [`Eyes`] is the simulated camera and the perception behind it for one look (render at
 //! given joints, perceive, fuse with the scene memory, build the padded collision world);
 //! [`Placement`] chooses where the box goes so that the scene tests what it should: on the
-//! first plan's path late enough for a watcher to see it and stop, apart from the other
-//! objects, and where a replan from where the arm will have stopped exists (checked by the
-//! real thing: render, perceive, plan). The stop and the replan themselves are the live loop
-//! ([`crate::run_live`]).
+//! first plan's path late enough for the loop to see it and stop, apart from the other
+//! objects, and where a replan from where the arm will have stopped exists **in the live
+//! loop's own world model** (render, perceive and fuse as the frame thread does, the loop's
+//! margins and plan clearance, its plan attempt: [`crate::fuse`]) — so the box's unseen space,
+//! which the world model rightly keeps occupied, does not cover the stop or the goal. The
+//! stop and the replan themselves are the live loop ([`crate::run_live`]), as for every
+//! other scene.
 
 use evade_camera::scenario::render_scene;
 use evade_camera::{CameraInfo, Frame, RenderOptions};
@@ -119,8 +122,9 @@ pub struct Placement<'a> {
     pub motion: &'a MotionConfig,
     /// Camera noise seed.
     pub seed: u64,
-    /// What the first frame established.
-    pub memory: &'a SceneMemory,
+    /// The loop that will react to the box (its world model, margin and plan clearance are
+    /// what the replan check uses).
+    pub live: &'a crate::LiveConfig,
 }
 
 impl Placement<'_> {
@@ -130,8 +134,9 @@ impl Placement<'_> {
     /// camera's view of it from where the robot will have stopped still allows a replan:
     /// perception treats the space behind a new object as occupied, and a goal hidden behind
     /// the box cannot be certified (evade would rightly refuse to move there). That check runs
-    /// the real thing: render the camera with the box, perceive, build the planning scene,
-    /// plan.
+    /// the real thing in the live loop's own world (`replannable`): render the camera with
+    /// the box, perceive and fuse as the frame thread does, build the plan worlds with the
+    /// loop's margins, plan.
     pub fn place(&self, samples: &[Joints]) -> Result<Object> {
         let n = samples.len();
         let cell = self.eyes.cell;
@@ -175,7 +180,7 @@ impl Placement<'_> {
                 // stop has taken effect.
                 let stop_at = (n as f64 * (APPEAR_FRACTION + 0.15)) as usize;
                 let stop = samples[stop_at.min(first_hit)];
-                if self.replannable(&object, stop, samples[n - 1])? {
+                if self.replannable(&object, samples[0], stop, samples[n - 1])? {
                     return Ok(object);
                 }
             }
@@ -185,29 +190,83 @@ impl Placement<'_> {
         ))
     }
 
-    /// Whether, with `object` in view from `stop` (where the robot will about have stopped),
-    /// the perceived scene leaves `stop` and `goal` free and a path between them exists.
-    fn replannable(&self, object: &Object, stop: Joints, goal: Joints) -> Result<bool> {
-        let mut seen = self.eyes.cell.clone();
+    /// Whether the live loop, having seen the cell from the start (`start`) and then `object`
+    /// from `stop` (where the arm will about have stopped), can replan to `goal`: checked in
+    /// the loop's own world model — the frames fused by [`crate::fuse::Fusion`] as the frame
+    /// thread fuses them (unknown space behind the box stays occupied: it is never seen
+    /// empty), the plan worlds of [`crate::fuse::plan_worlds`] with the loop's margin and plan
+    /// clearance, the plan attempt of [`crate::fuse::plan_in`]. The stop and the goal must be
+    /// free and a path between them must exist.
+    fn replannable(
+        &self,
+        object: &Object,
+        start: Joints,
+        stop: Joints,
+        goal: Joints,
+    ) -> Result<bool> {
+        let eyes = self.eyes;
+        let live = self.live;
+        let mut seen = eyes.cell.clone();
         seen.objects.push(object.clone());
-        let look = self.eyes.look(
-            "scene4-placement",
-            self.seed,
-            &seen,
+        let mut fusion = crate::fuse::Fusion::new(eyes.cell, live.world);
+        let period = 0.1;
+        let mut last = None;
+        // Two frames before the box (the loop's first frames), two with it from the stop.
+        for (k, (scene, q)) in [
+            (eyes.cell, start),
+            (eyes.cell, start),
+            (&seen, stop),
+            (&seen, stop),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let seed = self.seed.wrapping_add(k as u64);
+            let (frame, _) = render_scene(
+                "scene4-placement",
+                Some(seed),
+                scene,
+                &q,
+                eyes.camera,
+                &RenderOptions::kinect_v2(seed),
+            );
+            let (_, update) = fusion.fuse(
+                &frame,
+                k as f64 * period,
+                &q,
+                eyes.body,
+                &PerceptionConfig::default(),
+            )?;
+            last = Some(update);
+        }
+        let Some(update) = last else {
+            return Ok(false);
+        };
+        let fastest = self
+            .arm
+            .model
+            .max_speed
+            .map(|v| v * self.motion.speed_scale);
+        let worlds = crate::fuse::plan_worlds(
+            eyes.cell,
+            &update.obstacles,
+            eyes.body,
             &stop,
-            &mut self.memory.clone(),
+            self.motion.padding,
+            &live.margin,
+            live.plan_clearance,
+            live.margin.horizon(period, period, &fastest),
         )?;
-        let free = look.world.is_free(&stop) && look.world.is_free(&goal);
+        let free = worlds.tight.is_free(&stop) && worlds.tight.is_free(&goal);
         let path = free
-            && pipeline::plan_motion(
-                &look.world,
-                self.arm,
-                &stop,
-                &Goal::Joints(goal),
-                self.motion,
-            )
-            .is_ok();
-        tracing::debug!(free, path, "scene 4: a replan with the box in view");
+            && crate::fuse::plan_in(&worlds, self.arm, &stop, &Goal::Joints(goal), self.motion)
+                .is_ok();
+        tracing::debug!(
+            free,
+            path,
+            remembered = update.remembered_cells,
+            "scene 4: a replan in the loop's world with the box in view"
+        );
         Ok(path)
     }
 }

@@ -28,7 +28,7 @@ use evade_camera::sim_source::{ScriptedObject, SimCamera, SimCameraConfig};
 use evade_camera::{CameraInfo, Frame, RenderOptions};
 use evade_geometry::{Object, RobotBody, Scene, Shape};
 use evade_kinematics::{Arm, Joints, Pose};
-use evade_live::scene4::{APPEAR_FRACTION, Eyes, Look, Placement};
+use evade_live::scene4::{APPEAR_FRACTION, Eyes, Placement};
 use evade_planner::Goal;
 use evade_report::{
     Figure, JointLimits, LatencyBudget, LatencyStage, ReportPage, SceneSection, SceneSummary,
@@ -38,7 +38,6 @@ use evade_seg::Segmenter;
 use evade_ur::execute::{Endpoints, ExecuteOptions, ExecutionReport, Method, RobotLink};
 use evade_ur::script::{ServojLayout, ServojParams};
 use evade_vision::PerceptionConfig;
-use evade_vision::memory::{MemoryConfig, SceneMemory};
 use glam::{DMat3, DVec3};
 
 use crate::pipeline::{self, MotionConfig, Perceived};
@@ -66,6 +65,12 @@ pub struct DemoArgs {
     /// replans).
     #[arg(long, value_delimiter = ',')]
     pub scenes: Option<Vec<String>>,
+    /// Also run this scene file (its start and goal; the objects of its `[[script]]` section
+    /// appear, move and leave while the live loop drives the arm; see `evade_camera::script`).
+    /// Its objects are the simulator's ground truth; the scripted ones are counted apart.
+    /// Repeatable; the scene is named after the file.
+    #[arg(long, value_name = "FILE")]
+    pub scene: Vec<PathBuf>,
     /// Record each scene as a ROS 2 bag, DIR/sceneN.mcap (created if missing; its parent
     /// must exist).
     #[arg(long, value_name = "DIR")]
@@ -100,47 +105,79 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
     } else {
         Some(Segmenter::embedded().context("loading the shipped segmentation weights")?)
     };
-    let scenes: Vec<(&str, &str, Scene)> = vec![
+    let scenes: Vec<(String, String, Scene, Vec<ScriptedObject>)> = vec![
         (
-            "scene1",
-            "Validation 1: no obstacles — the path is mostly a base rotation.",
+            "scene1".to_string(),
+            "Validation 1: no obstacles — the path is mostly a base rotation.".to_string(),
             validation_1(),
+            Vec::new(),
         ),
         (
-            "scene2",
-            "Validation 2: the orange (obj1) and red (obj2) cylinders stand between start and goal.",
+            "scene2".to_string(),
+            "Validation 2: the orange (obj1) and red (obj2) cylinders stand between start and goal.".to_string(),
             validation_2(),
+            Vec::new(),
         ),
         (
-            "scene3",
-            "Validation 3: both cylinders plus an object the segmenter was never taught, which also hides the robot base from the camera (the seed system hit it).",
+            "scene3".to_string(),
+            "Validation 3: both cylinders plus an object the segmenter was never taught, which also hides the robot base from the camera (the seed system hit it).".to_string(),
             validation_3(),
+            Vec::new(),
         ),
         (
-            "scene4",
-            "Reacting to change: validation 2, and a box is put down on the remaining path while the robot moves; evade stops and replans from where it stopped.",
+            "scene4".to_string(),
+            "Reacting to change: validation 2, and a box is put down on the remaining path while the robot moves; evade stops and replans from where it stopped.".to_string(),
             validation_2(),
+            Vec::new(),
         ),
         (
-            "scene5",
-            "A moving obstacle: validation 1, and a forearm-sized cylinder crosses the path at 0.5 m/s while the robot moves; the live loop stops before it reaches the path, waits, replans and resumes.",
+            "scene5".to_string(),
+            "A moving obstacle: validation 1, and a forearm-sized cylinder crosses the path at 0.5 m/s while the robot moves; the live loop stops before it reaches the path, waits, replans and resumes.".to_string(),
             validation_1(),
+            Vec::new(),
         ),
     ];
     if let Some(only) = &args.scenes
         && let Some(unknown) = only
             .iter()
-            .find(|n| !scenes.iter().any(|(s, _, _)| s == *n))
+            .find(|n| !scenes.iter().any(|(s, _, _, _)| s == *n))
     {
         bail!("--scenes: unknown scene `{unknown}` (scene1, scene2, scene3, scene4, scene5)");
     }
-    let scenes: Vec<(&str, &str, Scene)> = scenes
+    let mut scenes: Vec<(String, String, Scene, Vec<ScriptedObject>)> = scenes
         .into_iter()
-        .filter(|(name, _, _)| match &args.scenes {
+        .filter(|(name, _, _, _)| match &args.scenes {
             Some(only) => only.iter().any(|s| s == name),
-            None => true,
+            None => args.scene.is_empty(),
         })
         .collect();
+    for path in &args.scene {
+        let loaded = evade_camera::script::load_scene_with_script(&path.display().to_string())
+            .map_err(|e| anyhow!("--scene: {e}"))?;
+        let name = path
+            .file_stem()
+            .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned());
+        if scenes.iter().any(|(n, ..)| *n == name)
+            || ["scene1", "scene2", "scene3", "scene4", "scene5"].contains(&name.as_str())
+        {
+            bail!(
+                "--scene {}: the name `{name}` is taken (a built-in scene or another file); rename the file",
+                path.display()
+            );
+        }
+        let description = format!(
+            "{}: {} objects in the cell, {} on the script{}",
+            path.display(),
+            loaded.scene.objects.len(),
+            loaded.script.len(),
+            if loaded.script.is_empty() {
+                " (perceived once, planned, executed)"
+            } else {
+                " (the live loop drives the arm)"
+            }
+        );
+        scenes.push((name, description, loaded.scene, loaded.script));
+    }
     let camera = default_camera(!args.full_resolution);
     let mut sections = Vec::new();
     let mut latency_rows = Vec::new();
@@ -156,17 +193,18 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             "colour search"
         }
     );
-    for (name, description, truth) in scenes {
-        let dynamic = match name {
+    for (name, description, truth, script) in scenes {
+        let dynamic = match name.as_str() {
             "scene4" => Dynamic::AppearingBox,
             "scene5" => Dynamic::MovingForearm,
+            _ if !script.is_empty() => Dynamic::Scripted(script),
             _ => Dynamic::Static,
         };
         let mut live_latency = Vec::new();
         let record = args.record.as_ref().map(|d| d.join(format!("{name}.mcap")));
         let result = run_scene(
-            name,
-            description,
+            &name,
+            &description,
             &truth,
             dynamic,
             &camera,
@@ -467,27 +505,23 @@ fn run_scene(
         notes.push(format!("not found by perception: {miss}"));
     }
 
-    // What this frame established (the known objects) carries over to the frames taken while
-    // the robot moves, when scene 4's new box hides part of it.
-    let mut memory = SceneMemory::new(MemoryConfig::default());
-    memory.update(&frame, &perceived.obstacles);
     let mut figures = Vec::new();
     let mut script: Vec<ScriptedObject> = Vec::new();
-    let eyes = Eyes::new(truth, camera, &body, segmenter, motion.padding);
-    let mut appearing: Option<Object> = None;
-    match dynamic {
+    let live_config = live_config(segmenter, &dynamic);
+    match &dynamic {
         Dynamic::Static => {}
         Dynamic::AppearingBox => {
+            let eyes = Eyes::new(truth, camera, &body, segmenter, motion.padding);
             let placement = Placement {
                 eyes: &eyes,
                 arm: &arm,
                 motion,
                 seed,
-                memory: &memory,
+                live: &live_config,
             };
             // The scene is built for the path: when this path leaves no place where the box
-            // blocks it late and still allows a replan (see `Placement::place`), the scene
-            // takes the path of the next planner seeds.
+            // blocks it late and the loop's world still allows a replan (see
+            // `Placement::place`), the scene takes the path of the next planner seeds.
             let mut placed = placement.place(&planned.trajectory.q);
             for attempt in 1..=4u64 {
                 if placed.is_ok() {
@@ -509,36 +543,26 @@ fn run_scene(
             }
             let object = placed?;
             physical.objects.push(object.clone());
-            appearing = Some(object);
-            // Restart the simulator with the box physically present.
+            // The box is physically there from the start (the simulator checks the arm
+            // against it all along); the camera shows it from shortly after the motion starts.
+            script.push(ScriptedObject {
+                object,
+                appear_s: BOX_APPEARS_AFTER_S + planned.trajectory.duration() * APPEAR_FRACTION,
+                leave_s: None,
+                velocity: DVec3::ZERO,
+            });
             drop(sim);
             sim = start_sim(&physical, &q_now)?;
         }
         Dynamic::MovingForearm => {
             script.push(crossing_forearm(&arm, &planned.trajectory));
         }
+        Dynamic::Scripted(from_file) => script.clone_from(from_file),
     }
 
-    // 6. Execute (scenes 4 and 5: the live loop watches every frame, stops and replans).
-    let exec = if let Some(object) = &appearing {
-        // Scene 4 keeps its one-stop watcher (a render every 50 ms, a dashboard stop, one
-        // replan in a one-shot world): through the live loop its replan from the stop often
-        // finds no path within the give-up time (see the report of issue 18).
-        execute_with_replanning(
-            &mut sim,
-            truth,
-            &eyes,
-            object,
-            &arm,
-            motion,
-            seed,
-            &validated,
-            &planned.plan.path.waypoints,
-            memory,
-            &mut notes,
-            &mut figures,
-        )?
-    } else if script.is_empty() {
+    // 6. Execute (scenes 4 and 5 and scene files with a script: the live loop watches every
+    // frame, stops and replans).
+    let exec = if script.is_empty() {
         let report = pipeline::execute(
             &mut sim.link,
             &validated,
@@ -555,6 +579,7 @@ fn run_scene(
             &mut sim,
             truth,
             script,
+            &live_config,
             &arm,
             &body,
             motion,
@@ -568,7 +593,7 @@ fn run_scene(
         )?
     };
     if let Some(path) = record
-        && dynamic != Dynamic::MovingForearm
+        && dynamic == Dynamic::Static
     {
         record_one_shot(
             path,
@@ -588,8 +613,8 @@ fn run_scene(
     let collisions = collisions + exec.script_contacts_moving;
     // Scene 5 passes with a safe stop too: a person's forearm may keep the path blocked, and
     // then a stopped arm with a clear message is the right end (no contact while moving).
-    let finished = executed || (dynamic == Dynamic::MovingForearm && exec.safe_stop);
-    if dynamic == Dynamic::MovingForearm && exec.safe_stop {
+    let finished = executed || (dynamic.may_stop_safely() && exec.safe_stop);
+    if exec.safe_stop {
         notes.push("ended in a safe stop (a give-up rule), not at the goal".into());
     }
     let passed = finished && collisions == 0 && found.is_empty();
@@ -790,7 +815,7 @@ struct Executed {
 }
 
 /// Which kind of scene.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 enum Dynamic {
     /// Perceive once, plan, execute.
     Static,
@@ -798,7 +823,39 @@ enum Dynamic {
     AppearingBox,
     /// Scene 5: a forearm-sized cylinder crosses the path.
     MovingForearm,
+    /// A scene file's `[[script]]` (`--scene FILE`).
+    Scripted(Vec<ScriptedObject>),
 }
+
+impl Dynamic {
+    /// Whether the scene passes with a safe stop (a give-up rule, no contact while moving): an
+    /// object that moves may keep the path blocked, as a person's forearm may. A box put down
+    /// (scene 4) leaves a way round it: that scene must reach its goal.
+    fn may_stop_safely(&self) -> bool {
+        match self {
+            Dynamic::Static | Dynamic::AppearingBox => false,
+            Dynamic::MovingForearm => true,
+            Dynamic::Scripted(script) => script.iter().any(|s| s.velocity != DVec3::ZERO),
+        }
+    }
+}
+
+/// The live loop's settings in the demo: the documented defaults, the CNN beside the loop
+/// when there is one. Scene 4 does not wait for the CNN's first fits before its first plan
+/// (its box appears at a time counted from the loop's start, [`BOX_APPEARS_AFTER_S`]: the
+/// motion must have started by then; the colour recogniser of the label-free perception finds
+/// the known cylinders meanwhile).
+fn live_config(segmenter: Option<&Segmenter>, dynamic: &Dynamic) -> evade_live::LiveConfig {
+    evade_live::LiveConfig {
+        cnn: segmenter.is_some(),
+        cnn_before_first_plan: segmenter.is_some() && *dynamic != Dynamic::AppearingBox,
+        ..evade_live::LiveConfig::default()
+    }
+}
+
+/// Scene 4's box appears this long after the loop starts plus [`APPEAR_FRACTION`] of the first
+/// motion's duration, s: the loop's first frames and the first path's validation come first.
+const BOX_APPEARS_AFTER_S: f64 = 0.3;
 
 /// Scene 5's forearm: an upright cylinder (r 4.5 cm, 30 cm) standing on the table that
 /// crosses the first plan's TCP path at its middle, at 0.5 m/s, perpendicular to the TCP's
@@ -839,6 +896,7 @@ fn live_execute(
     sim: &mut Sim,
     cell: &Scene,
     script: Vec<ScriptedObject>,
+    config: &evade_live::LiveConfig,
     arm: &Arm,
     body: &RobotBody,
     motion: &MotionConfig,
@@ -896,11 +954,6 @@ fn live_execute(
         clock,
         first: Some((first.0.clone(), first.1.to_vec())),
     };
-    let config = evade_live::LiveConfig {
-        cnn: segmenter.is_some(),
-        cnn_before_first_plan: segmenter.is_some(),
-        ..evade_live::LiveConfig::default()
-    };
     let recorder = record
         .map(|path| {
             evade_live::record::Recorder::start(
@@ -915,7 +968,7 @@ fn live_execute(
         &mut source,
         &Goal::Joints(first.0.q[first.0.q.len() - 1]),
         &inputs,
-        &config,
+        config,
         recorder.as_ref().map(|r| r.observer()),
     );
     drop(source);
@@ -1084,189 +1137,3 @@ fn record_one_shot(
 
 /// The live loop's simulated camera rate in the demo, Hz.
 const LIVE_RATE_HZ: f64 = 10.0;
-
-/// Index of the trajectory sample nearest to `q` (joint distance).
-fn nearest_sample(samples: &[Joints], q: &Joints) -> usize {
-    samples
-        .iter()
-        .enumerate()
-        .min_by(|a, b| {
-            evade_kinematics::joint_distance(a.1, q)
-                .total_cmp(&evade_kinematics::joint_distance(b.1, q))
-        })
-        .map_or(0, |(i, _)| i)
-}
-
-/// Scene 4: execute while perceiving; once the new box is seen on the remaining path, stop
-/// the robot (dashboard `stop`, as an operator's PC would) and replan from where it stopped.
-///
-/// The watcher renders the camera at the simulator's actual joints (the simulated camera sees
-/// the real arm), perceives, and checks the rest of the trajectory (certified segment checks)
-/// against the newly perceived obstacles. The box is physically present in the simulator's
-/// ground truth from the start, so a late or missed stop shows up as a collision.
-#[allow(clippy::too_many_arguments)]
-fn execute_with_replanning(
-    sim: &mut Sim,
-    cell: &Scene,
-    eyes: &Eyes,
-    object: &Object,
-    arm: &Arm,
-    motion: &MotionConfig,
-    seed: u64,
-    first: &evade_ur::execute::ValidatedTrajectory,
-    waypoints: &[Joints],
-    memory: SceneMemory,
-    notes: &mut Vec<String>,
-    figures: &mut Vec<Figure>,
-) -> Result<Executed> {
-    use std::sync::atomic::{AtomicBool, Ordering};
-
-    let appear_after = first.trajectory().duration() * APPEAR_FRACTION;
-    let mut seen_world = cell.clone();
-    seen_world.objects.push(object.clone());
-    let stop_requested = AtomicBool::new(false);
-    let done = AtomicBool::new(false);
-    let controller = sim.handle.controller();
-    let dashboard_addr = sim.handle.ports().dashboard;
-    let samples = first.trajectory().q.clone();
-    // The trajectory passes through each path waypoint (at rest, rest-to-rest segments): the
-    // sample index of each, so that the rest of the path is "where the robot is, then the
-    // waypoints still ahead" — a few certified segment checks instead of thousands.
-    let waypoint_at: Vec<usize> = waypoints
-        .iter()
-        .map(|w| nearest_sample(&samples, w))
-        .collect();
-
-    let (first_result, watch_note) = std::thread::scope(|scope| {
-        let watcher = scope.spawn(|| -> Result<Option<String>> {
-            let mut watch_memory = memory.clone();
-            let t0 = Instant::now();
-            while !done.load(Ordering::Acquire) {
-                std::thread::sleep(Duration::from_millis(50));
-                if t0.elapsed().as_secs_f64() < appear_after {
-                    continue;
-                }
-                let q = controller.status().snapshot.joints.q;
-                let Look { perceived, world, .. } =
-                    eyes.look("scene4-watch", seed + 1, &seen_world, &q, &mut watch_memory)?;
-                // The rest of the path from the sample nearest to where the robot is.
-                let nearest = nearest_sample(&samples, &q);
-                let mut rest = vec![samples[nearest]];
-                rest.extend(
-                    waypoints
-                        .iter()
-                        .zip(&waypoint_at)
-                        .filter(|(_, at)| **at > nearest)
-                        .map(|(w, _)| *w),
-                );
-                let blocked = rest.windows(2).find(|w| !world.motion_free(&w[0], &w[1]));
-                if let Some(w) = blocked {
-                    stop_requested.store(true, Ordering::Release);
-                    let mut dash = evade_ur::dashboard::DashboardClient::connect(dashboard_addr, Duration::from_secs(2))
-                        .map_err(|e| anyhow!("dashboard: {e}"))?;
-                    dash.stop().map_err(|e| anyhow!("dashboard stop: {e}"))?;
-                    let reason = world
-                        .first_collision_on_motion(&w[0], &w[1])
-                        .map_or_else(|| "not certified free".to_string(), |(_, c)| c.to_string());
-                    return Ok(Some(format!(
-                        "new obstacle seen {:.2} s into the motion ({} obstacles perceived); remaining path blocked ({reason}): robot stopped",
-                        t0.elapsed().as_secs_f64(),
-                        perceived.obstacles.obstacles.len()
-                    )));
-                }
-            }
-            Ok(None)
-        });
-        let result = pipeline::execute(
-            &mut sim.link,
-            first,
-            &servoj_method(),
-            &ExecuteOptions::default(),
-        )
-        .map_err(anyhow::Error::from);
-        done.store(true, Ordering::Release);
-        let note = watcher
-            .join()
-            .map_err(|_| anyhow!("watcher thread panicked"))?;
-        Ok::<_, anyhow::Error>((result, note))
-    })?;
-    let watch_note = watch_note?;
-    if !stop_requested.load(Ordering::Acquire) {
-        if first_result.is_ok() {
-            notes.push("the new box never blocked the remaining path".into());
-        }
-        return Ok(Executed::new(
-            first_result,
-            false,
-            first.trajectory().clone(),
-        ));
-    }
-    if let Some(n) = watch_note {
-        notes.push(n);
-    }
-    // Wait for the arm to come to rest, then replan from where it is.
-    let still = controller.wait_until(Duration::from_secs(5), |s| {
-        s.snapshot.joints.qd.iter().all(|v| v.abs() < 1e-3)
-    });
-    if !still {
-        bail!("the robot did not come to rest after the stop");
-    }
-    let goal = first.goal();
-    let q_now = pipeline::read_joints(&sim.link)?;
-    let mut memory = memory;
-    let Look {
-        frame,
-        perceived,
-        fused,
-        world,
-    } = eyes.look("scene4-replan", seed + 2, &seen_world, &q_now, &mut memory)?;
-    figures.push(Figure {
-        caption:
-            "Scene 4, the frame the replan used: the new box in view, the robot where it stopped"
-                .into(),
-        image: to_report_image(&frame.color)?,
-    });
-    if let Ok(image) = overlay(&frame, &perceived) {
-        figures.push(Figure {
-            caption: "Scene 4, what perception made of it (before the scene memory restores hidden known objects)".into(),
-            image,
-        });
-    }
-    tracing::debug!(
-        obstacles = %serde_json::to_string(&fused.obstacles).unwrap_or_default(),
-        kept = ?fused.kept,
-        explained_unknowns = fused.explained_unknowns,
-        "scene 4: obstacles for the replan"
-    );
-    if !fused.kept.is_empty() {
-        notes.push(format!(
-            "remembered {} (hidden behind the new box; {} unknown slivers of it dropped)",
-            fused
-                .kept
-                .iter()
-                .map(|l| l.name())
-                .collect::<Vec<_>>()
-                .join(", "),
-            fused.explained_unknowns
-        ));
-    }
-    let replanned = pipeline::plan_motion(&world, arm, &q_now, &Goal::Joints(goal), motion)?;
-    let validated = pipeline::validate(replanned.trajectory.clone(), arm, &world)?;
-    notes.push(format!(
-        "replanned from {:?} in {:.0} µs around {} obstacles",
-        q_now.map(|v| (v * 1000.0).round() / 1000.0),
-        replanned.plan.stats.plan_us,
-        perceived.obstacles.obstacles.len()
-    ));
-    let result = pipeline::execute(
-        &mut sim.link,
-        &validated,
-        &servoj_method(),
-        &ExecuteOptions::default(),
-    );
-    Ok(Executed::new(
-        result.map_err(anyhow::Error::from),
-        true,
-        replanned.trajectory,
-    ))
-}

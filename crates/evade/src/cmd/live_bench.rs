@@ -6,12 +6,13 @@
 //! through the loop; the simulated camera renders at the arm's actual joints at `--rate` Hz (its render thread
 //! shares the cores with the loop, as a camera driver would). Printed: p50 / p99 of every
 //! stage, of frame → decision and of frame → stop command, with the CNN running beside the
-//! loop unless `--no-cnn`.
+//! loop unless `--no-cnn`. `--scene FILE` plays a scene file's `[[script]]` instead (its
+//! cell, start and goal; every episode the same script).
 
 use std::process::ExitCode;
 use std::time::Duration;
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use evade_camera::scenario::{default_camera, validation_1};
 use evade_camera::sim_source::{ScriptedObject, SimCamera, SimCameraConfig};
@@ -50,12 +51,32 @@ pub struct BenchLiveArgs {
     /// Seed of the obstacle lines.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// A scene file whose `[[script]]` objects every episode plays (its cell is the simulated
+    /// controller's ground truth, its start and goal the motion's), instead of validation 1
+    /// with a forearm on a seeded line.
+    #[arg(long, value_name = "FILE")]
+    scene: Option<std::path::PathBuf>,
 }
 
 /// Runs `evade bench live`.
 pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
-    let cell = validation_1();
-    let goal = cell.goal.ok_or_else(|| anyhow!("no goal"))?;
+    let (cell, scene_script) = match &a.scene {
+        Some(path) => {
+            let loaded = evade_camera::script::load_scene_with_script(&path.display().to_string())
+                .map_err(|e| anyhow!("--scene: {e}"))?;
+            if loaded.script.is_empty() {
+                bail!(
+                    "--scene {}: the scene has no [[script]] objects (nothing would move or appear)",
+                    path.display()
+                );
+            }
+            (loaded.scene, Some(loaded.script))
+        }
+        None => (validation_1(), None),
+    };
+    let goal = cell
+        .goal
+        .ok_or_else(|| anyhow!("the scene has no goal"))?;
     let arm = Arm::new(cell.robot.model.clone(), cell.robot.tcp);
     let body = RobotBody::from_spec(&cell.robot).context("robot body")?;
     let segmenter = if a.no_cnn {
@@ -77,42 +98,16 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
         episodes += 1;
         // A line through the arm's working area that misses the arm at its start and goal
         // (pedestal included) with 5 cm to spare, as the moving-obstacle test draws them.
-        let start = cell.start.ok_or_else(|| anyhow!("no start"))?;
-        let (dir, through, speed) = loop {
-            let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
-            let dir = DVec3::new(angle.cos(), angle.sin(), 0.0);
-            let through = DVec3::new(
-                rng.random_range(-0.3..0.3),
-                rng.random_range(0.1..0.4),
-                0.14,
-            );
-            let speed = rng.random_range(0.25..1.0);
-            let crossing = evade_live::contacts::Crossing {
-                from: through - dir * 0.8,
-                dir,
-                length: 1.6,
-                radius: 0.045,
-                height: 0.30,
-            };
-            if crossing.misses(&body, &[start, goal], 0.05) {
-                break (dir, through, speed);
+        let start = cell
+            .start
+            .ok_or_else(|| anyhow!("the scene has no start"))?;
+        let (script, what) = match &scene_script {
+            Some(script) => (script.clone(), "the scene's script".to_string()),
+            None => {
+                let (script, speed) = forearm_line(&mut rng, &body, start, goal);
+                (script, format!("forearm at {speed:.2} m/s"))
             }
         };
-        let script = vec![ScriptedObject {
-            object: Object {
-                name: "forearm".into(),
-                shape: Shape::Cylinder {
-                    radius: 0.045,
-                    height: 0.30,
-                },
-                pose: Pose::from_translation(through - dir * 0.8),
-                label: Some("unknown".into()),
-                color: Some([70, 110, 200]),
-            },
-            appear_s: 0.5,
-            leave_s: Some(0.5 + 1.6 / speed),
-            velocity: dir * speed,
-        }];
         let config = evade_ursim::Config {
             rtde_port: 0,
             dashboard_port: 0,
@@ -178,7 +173,7 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
             .filter(|e| matches!(e.kind, evade_live::EventKind::Look { .. }))
             .count();
         eprintln!(
-            "episode {episodes}: forearm at {speed:.2} m/s, {:?}, {} frames, {} stops, {looks} moves to look",
+            "episode {episodes}: {what}, {:?}, {} frames, {} stops, {looks} moves to look",
             outcome.ending,
             outcome.timings.len(),
             outcome.stops
@@ -217,4 +212,51 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
         summary.frame_to_stop.n
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// A forearm-sized cylinder (r 4.5 cm, 30 cm) crossing the cell on a seeded line through the
+/// arm's working area that misses the arm at `start` and `goal` (pedestal included) with 5 cm
+/// to spare, as the moving-obstacle test draws them; its speed.
+fn forearm_line(
+    rng: &mut rand::rngs::StdRng,
+    body: &RobotBody,
+    start: evade_kinematics::Joints,
+    goal: evade_kinematics::Joints,
+) -> (Vec<ScriptedObject>, f64) {
+    let (dir, through, speed) = loop {
+        let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        let dir = DVec3::new(angle.cos(), angle.sin(), 0.0);
+        let through = DVec3::new(
+            rng.random_range(-0.3..0.3),
+            rng.random_range(0.1..0.4),
+            0.14,
+        );
+        let speed = rng.random_range(0.25..1.0);
+        let crossing = evade_live::contacts::Crossing {
+            from: through - dir * 0.8,
+            dir,
+            length: 1.6,
+            radius: 0.045,
+            height: 0.30,
+        };
+        if crossing.misses(body, &[start, goal], 0.05) {
+            break (dir, through, speed);
+        }
+    };
+    let script = vec![ScriptedObject {
+        object: Object {
+            name: "forearm".into(),
+            shape: Shape::Cylinder {
+                radius: 0.045,
+                height: 0.30,
+            },
+            pose: Pose::from_translation(through - dir * 0.8),
+            label: Some("unknown".into()),
+            color: Some([70, 110, 200]),
+        },
+        appear_s: 0.5,
+        leave_s: Some(0.5 + 1.6 / speed),
+        velocity: dir * speed,
+    }];
+    (script, speed)
 }

@@ -2,7 +2,8 @@
 //! robot address (or the simulated camera/controller), configured by one TOML file.
 //!
 //! The live loop ([`evade_live::run_live`]): frames (the simulated camera at `camera.rate_hz`
-//! with the `[[camera.script]]` objects, or a directory of frame directories played at their
+//! with the scene file's `[[script]]` objects — and those of `[[camera.script]]`, the older
+//! place, still read — or a directory of frame directories played at their
 //! stamps) → label-free perception of every frame (the robot's joints from RTDE at the frame's
 //! stamp for the self-filter), the CNN beside it → the world model → plan (joint or pose goal;
 //! IK picks the solution nearest the current joints) → validate → execute, watching every
@@ -134,7 +135,8 @@ pub struct CameraConfig {
     pub rate_hz: f64,
     /// Objects of the simulated camera's cell that appear, move and leave (see
     /// `evade_camera::sim_source::ScriptEntry`); the simulated controller's ground truth holds
-    /// the cell without them.
+    /// the cell without them. The older place: a scene file's `[[script]]` section
+    /// (`evade_camera::script`) is where a scene's script belongs; both are read.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub script: Vec<evade_camera::sim_source::ScriptEntry>,
 }
@@ -381,6 +383,26 @@ pub struct RunArgs {
     pub record: Option<PathBuf>,
 }
 
+/// The simulated camera's object script: the scene file's `[[script]]` section, then the
+/// configuration's `[[camera.script]]` (the older place, still read); a name in both is an
+/// error.
+fn run_script(
+    from_scene: Vec<evade_camera::sim_source::ScriptedObject>,
+    from_config: &[evade_camera::sim_source::ScriptEntry],
+) -> Result<Vec<evade_camera::sim_source::ScriptedObject>> {
+    let mut script = from_scene;
+    for entry in from_config {
+        if script.iter().any(|s| s.object.name == entry.name) {
+            bail!(
+                "camera.script `{}`: the scene file's [[script]] has an object of that name too",
+                entry.name
+            );
+        }
+        script.push(entry.to_scripted().context("camera.script")?);
+    }
+    Ok(script)
+}
+
 /// Checks a `--record` path before anything starts: a `.mcap` name (what `--frames` reads as
 /// a bag), in an existing, writable directory, not a directory itself, not the input.
 pub fn check_record_path(record: &Path, input: Option<&Path>) -> Result<()> {
@@ -461,7 +483,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         check_record_path(record, input)?;
     }
 
-    let mut cell = evade_camera::scenario::load_scene(&config.cell.scene)
+    let evade_camera::script::ScriptedScene {
+        scene: mut cell,
+        script: scene_script,
+    } = evade_camera::script::load_scene_with_script(&config.cell.scene)
         .map_err(|e| anyhow!("cell.scene: {e}"))?;
     cell.robot.model = evade_kinematics::RobotModel::from_name_or_file(&config.robot.model)
         .with_context(|| format!("robot.model = {}", config.robot.model))?;
@@ -544,13 +569,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         ..PerceptionConfig::default()
     };
     let clock = evade_live::Clock::start();
-    let script: Vec<_> = config
-        .camera
-        .script
-        .iter()
-        .map(|e| e.to_scripted())
-        .collect::<std::result::Result<_, _>>()
-        .context("camera.script")?;
+    let script = run_script(scene_script, &config.camera.script)?;
     let mut source = frame_source(
         &config,
         &cell,
@@ -783,6 +802,13 @@ fn frame_source(
     clock: evade_live::Clock,
     as_fast_as_possible: bool,
 ) -> Result<Box<dyn evade_camera::FrameSource>> {
+    if !script.is_empty() && config.camera.source != "sim" {
+        tracing::warn!(
+            "the object script ({} objects) is for the simulated camera: camera.source = {} ignores it",
+            script.len(),
+            config.camera.source
+        );
+    }
     if config.camera.source.ends_with(".mcap") {
         let (playback, rebase) = if as_fast_as_possible {
             (

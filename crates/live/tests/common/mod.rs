@@ -181,12 +181,13 @@ pub fn box_on_path() -> BoxOnPath {
     let planned =
         evade_live::stages::plan_motion(&look.world, &arm, &start, &Goal::Joints(goal), &motion)
             .expect("the first plan");
+    let live = test_config();
     let placement = Placement {
         eyes: &eyes,
         arm: &arm,
         motion: &motion,
         seed: 1,
-        memory: &memory,
+        live: &live,
     };
     let object = placement
         .place(&planned.trajectory.q)
