@@ -71,6 +71,7 @@ pub mod latency;
 pub mod priority;
 pub mod rebase;
 pub mod record;
+pub mod replay;
 pub mod fuse;
 mod run;
 pub mod scene4;
@@ -117,6 +118,9 @@ pub enum LiveError {
     /// The run's recording could not be started or completed (names the file).
     #[error("recording: {0}")]
     Record(String),
+    /// A recording to replay is not what a recorded run writes (names the file and message).
+    #[error("replay: {0}")]
+    Replay(String),
 }
 
 /// The loop's clock: seconds since an origin, monotonic. Sources that stamp on it (the

@@ -16,7 +16,8 @@
 //! [`Recorder`] is the other end: one thread (`live-record`) that writes each observation with
 //! [`evade_bag::BagRecorder`] into an MCAP file, in the ROS 2 types and topic names the bag
 //! reader expects by default (so `evade run --frames run.mcap` plays it back with no flags)
-//! plus evade's own topics ([`evade_bag::schema`]): `/evade/obstacles` once per frame,
+//! plus evade's own topics ([`evade_bag::schema`]): `/evade/obstacles` once per frame (with
+//! what the watcher checked, [`Watched`], so that [`crate::replay`] can decide again),
 //! `/evade/trajectory` per path sent, `/evade/events` per event. Stamps in the bag are Unix
 //! time: the loop clock's origin taken at [`Recorder::start`] plus the loop time. The file is
 //! written to a hidden temporary sibling and renamed into place by [`Recorder::finish`], which
@@ -66,6 +67,8 @@ pub enum Observation {
         joints: Joints,
         /// The watcher's decision.
         decision: Decision,
+        /// What the watcher checked (none when no motion was being watched: `Idle`).
+        watched: Option<Watched>,
         /// The tracked obstacles.
         obstacles: Vec<TrackedObstacle>,
     },
@@ -87,6 +90,20 @@ pub enum Observation {
         /// How.
         ending: Ending,
     },
+}
+
+/// What the watcher checked on a frame, so that a replay can decide again on the same
+/// question ([`crate::replay`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct Watched {
+    /// The executing path: its position among the paths sent (`/evade/trajectory`), from 0.
+    pub path: usize,
+    /// The arm's newest joints (RTDE) when the decision was taken: the rest of the path is
+    /// checked from the trajectory sample nearest to them.
+    pub q: Joints,
+    /// The margin's horizon `T`, s (the frame's age at the decision, one period, the arm's
+    /// stopping time).
+    pub horizon: f64,
 }
 
 impl Observation {
@@ -345,6 +362,8 @@ struct WorldMsg<'a> {
     frame: u64,
     joints: Joints,
     decision: Decision,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    watched: Option<Watched>,
     obstacles: Vec<TrackedMsg<'a>>,
 }
 
@@ -455,12 +474,14 @@ fn write_one(
             stamp,
             joints,
             decision,
+            watched,
             obstacles,
         } => {
             let msg = WorldMsg {
                 frame: index,
                 joints,
                 decision,
+                watched,
                 obstacles: obstacles
                     .iter()
                     .map(|t| TrackedMsg {

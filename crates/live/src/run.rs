@@ -405,6 +405,8 @@ struct Snapshot {
 struct Active {
     rest: RestOfPath,
     stopped: bool,
+    /// Its position among the paths sent.
+    index: usize,
 }
 
 struct Shared {
@@ -890,6 +892,7 @@ fn executor(
         *lock(&shared.active) = Some(Active {
             rest: RestOfPath::new(&trajectory, &waypoints),
             stopped: false,
+            index: sent.len(),
         });
         shared.stop_sent.store(false, Ordering::Release);
         shared.observe(|| Observation::Sent {
@@ -1185,11 +1188,17 @@ fn frame_loop(
         }
         // The watcher's decision on the newest joints.
         let mut decision = Decision::Idle;
+        let mut watched = None;
         let mut stop_at = None;
         if let Some(active) = lock(&shared.active).as_mut()
             && !active.stopped
         {
             let q_now = history.latest().map_or(joints, |s| s.q);
+            watched = Some(crate::record::Watched {
+                path: active.index,
+                q: q_now,
+                horizon,
+            });
             let rest = active.rest.from(&q_now);
             decision = Decision::Clear;
             if let Some((_, why)) = first_conflict(&world, &rest) {
@@ -1238,6 +1247,7 @@ fn frame_loop(
             stamp: tf.stamp,
             joints,
             decision,
+            watched,
             obstacles: update.obstacles.clone(),
         });
         lock(&shared.counters).used += 1;

@@ -20,12 +20,19 @@
 //! replanned motion does: the replay ends with the camera ended (a safe stop), where the
 //! recording reached the goal. Tracked speeds differ too (the stamps are delivery times), and
 //! are not compared.
+//!
+//! Every decision, not only the first stop: the decision replay
+//! ([`evade_live::replay::replay_decisions`]) perceives, fuses and decides every recorded frame
+//! again at its recorded joints, on the path and from the joints the recorded watcher checked,
+//! without an arm; its decisions are the recorded ones on every frame, every stop included
+//! (and a wider margin changes some, so the comparison can fail).
 
 mod common;
 
 use common::*;
 use evade_bag::{Bag, BagOptions, BagSource, Playback, json_messages, schema};
 use evade_live::record::{RecordOptions, Recorder};
+use evade_live::replay::replay_decisions;
 use evade_live::{Ending, EventKind, GiveUp, OnLoopClock, Rebase};
 use serde_json::Value;
 
@@ -183,6 +190,69 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
     assert_eq!(
         trajectories[0].value["q"].as_array().unwrap().len(),
         first.0.q.len()
+    );
+
+    // The decision replay: every recorded frame perceived, fused and decided again on the
+    // question the recorded watcher was asked (no arm): every decision, every stop included.
+    let body = rec_rig.body.clone();
+    let motion = evade_live::stages::MotionConfig::default();
+    let perception = evade_vision::PerceptionConfig::default();
+    let decisions = replay_decisions(
+        &recorded,
+        &truth,
+        &body,
+        motion.padding,
+        &perception,
+        &test_config(),
+    )
+    .unwrap();
+    assert_eq!(decisions.frames.len(), worlds.len());
+    let (recorded_stop_frames, replayed_stop_frames) = decisions.stops();
+    assert_eq!(recorded_stop_frames, stops);
+    assert_eq!(replayed_stop_frames, stops, "every recorded stop decided again");
+    for f in decisions.differing() {
+        eprintln!("decision replay differs at frame {}: {f:?}", f.frame);
+    }
+    assert!(decisions.differing().is_empty());
+    assert!(
+        decisions
+            .frames
+            .iter()
+            .any(|f| f.recorded == evade_live::latency::Decision::Clear),
+        "no frame was watched clear"
+    );
+    // The world model taken again is the recorded one (speeds aside: see the replay's doc).
+    for (k, (f, w)) in decisions.frames.iter().zip(&worlds).enumerate() {
+        let ids: Vec<u64> = f.obstacles.iter().map(|o| o.id).collect();
+        let recorded_ids: Vec<u64> = w.value["obstacles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| o["track_id"].as_u64().unwrap())
+            .collect();
+        assert_eq!(ids, recorded_ids, "frame {k}: track ids");
+    }
+    // The replay is a real check: with a 25 cm margin constant the same frames decide
+    // otherwise somewhere.
+    let wide = evade_live::LiveConfig {
+        margin: evade_live::watch::Margin {
+            constant: 0.25,
+            ..test_config().margin
+        },
+        ..test_config()
+    };
+    let other = replay_decisions(
+        &recorded,
+        &truth,
+        &body,
+        motion.padding,
+        &perception,
+        &wide,
+    )
+    .unwrap();
+    assert!(
+        !other.differing().is_empty(),
+        "a 25 cm margin changed no decision"
     );
 
     // The replay: as fast as possible, a fresh controller, the same first path.

@@ -1084,6 +1084,7 @@ fn record_one_shot(
         stamp,
         joints: *q,
         decision: evade_live::latency::Decision::Idle,
+        watched: None,
         obstacles: perceived
             .obstacles
             .obstacles

@@ -381,6 +381,66 @@ pub struct RunArgs {
     /// /evade/events. `evade run --frames FILE.mcap` plays it back. The directory must exist.
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// With `--frames FILE.mcap` (a run recorded with --record): no robot; perceive, fuse and
+    /// decide every recorded frame again on the path and from the joints the recorded watcher
+    /// checked, and compare with the recorded decisions (`evade_live::replay`). Prints JSON;
+    /// exit status 1 when a decision differs. Give the run's configuration (cell, [live],
+    /// perception).
+    #[arg(long, conflicts_with_all = ["record", "dry_run", "teach"])]
+    pub replay_decisions: bool,
+}
+
+/// `--replay-decisions`: the recorded run's decisions taken again (see `evade_live::replay`).
+fn replay_decisions(config: &RunConfig, cell: &Scene, body: &RobotBody) -> Result<ExitCode> {
+    let source = &config.camera.source;
+    if !source.ends_with(".mcap") {
+        bail!("--replay-decisions replays a recorded run: give --frames FILE.mcap (got `{source}`)");
+    }
+    let perception = PerceptionConfig {
+        self_padding: config.perception.self_padding,
+        voxel_size: config.perception.voxel_size,
+        ..PerceptionConfig::default()
+    };
+    let live = config.live.to_config(false);
+    let replay = evade_live::replay::replay_decisions(
+        Path::new(source),
+        cell,
+        body,
+        config.motion.padding,
+        &perception,
+        &live,
+    )?;
+    let (recorded, replayed) = replay.stops();
+    let differing: Vec<_> = replay
+        .differing()
+        .iter()
+        .map(|f| {
+            json!({
+                "frame": f.frame,
+                "recorded": f.recorded,
+                "replayed": f.replayed,
+                "reason": f.reason,
+            })
+        })
+        .collect();
+    let same = differing.is_empty();
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&json!({
+            "bag": source,
+            "frames": replay.frames.len(),
+            "watched": replay.frames.iter().filter(|f| f.recorded != evade_live::latency::Decision::Idle).count(),
+            "recorded_stops": recorded,
+            "replayed_stops": replayed,
+            "differing": differing,
+            "same_decisions": same,
+        }))?
+    );
+    Ok(if same {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 /// The simulated camera's object script: the scene file's `[[script]]` section, then the
@@ -493,6 +553,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     cell.robot.tcp = crate::cmd::kin::parse_tcp(&config.robot.tcp).context("robot.tcp")?;
     let arm = Arm::new(cell.robot.model.clone(), cell.robot.tcp);
     let body = RobotBody::from_spec(&cell.robot).context("robot body")?;
+    if args.replay_decisions {
+        return replay_decisions(&config, &cell, &body);
+    }
 
     // Connect (the simulated controller starts at the cell's start with the cell as ground truth).
     let start_q = cell.start.unwrap_or([
