@@ -6,7 +6,7 @@
 //!
 //! | topic | schema name | message |
 //! | --- | --- | --- |
-//! | `/evade/obstacles` | `evade/Obstacles` | evade-vision's `obstacles.json` object: `{"obstacles": [...]}` in the robot base frame; a recorded live run adds `frame` (the frame's index), `joints` (those it was perceived at), `decision` (`idle`: no motion, `clear`: the rest of the path certified free, `stop`: a stop was sent) and, per obstacle, `track_id` and `speed` (m/s) of the world model |
+//! | `/evade/obstacles` | `evade/Obstacles` | evade-vision's `obstacles.json` object: `{"obstacles": [...]}` in the robot base frame; a recorded live run adds `frame` (the frame's index), `joints` (those it was perceived at), `decision` (`idle`: no motion, `clear`: the rest of the path certified free, `stop`: a stop was sent), `watched` (what the watcher checked: the path's position among `/evade/trajectory`, the joints it checked from, the horizon `T`; absent when idle) and, per obstacle, `track_id` and `speed` (m/s) of the world model |
 //! | `/evade/trajectory` | `evade/Trajectory` | evade-planner's `Trajectory`: `{"t": [s], "q": [[rad; 6]], "qd": [[rad/s; 6]]}`, `t` from the start of the motion; a recorded live run adds `waypoints` (the path's, rad) |
 //! | `/evade/events` | `evade/RunEvent` | [`RunEvent`](crate::RunEvent): `{"kind": "first_seen"\|"plan"\|"plan_failed"\|"stop"\|"at_rest"\|"look"\|"replan"\|"goal_reached"\|"gave_up"\|"failed", "reason": "…", "joints": [rad; 6]?, "frame": index?}` |
 //!
@@ -37,6 +37,7 @@ pub const OBSTACLES: &str = r#"{
     "frame": {"type": "integer", "minimum": 0, "description": "index of the frame (a recorded live run)"},
     "joints": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6, "description": "the joints the frame was perceived at, rad (a recorded live run)"},
     "decision": {"type": "string", "enum": ["idle", "clear", "stop"], "description": "the watcher's decision on this frame (a recorded live run)"},
+    "watched": {"type": "object", "required": ["path", "q", "horizon"], "description": "what the watcher checked on this frame, absent when idle (a recorded live run; evade_live::replay decides again from it)", "properties": {"path": {"type": "integer", "minimum": 0, "description": "the executing path: its position among the /evade/trajectory messages"}, "q": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6, "description": "the arm's newest joints when the decision was taken, rad"}, "horizon": {"type": "number", "minimum": 0, "description": "the margin's horizon T, s"}}},
     "obstacles": {
       "type": "array",
       "items": {

@@ -59,9 +59,17 @@
 //!   `evade run --frames` plays back. The observer never holds up a decision (a bounded queue;
 //!   when full, frames are dropped and counted); [`run_live`] has none and clones nothing.
 //!
+//! - **Replaying a recording's decisions** ([`replay`]): every recorded frame perceived and
+//!   fused again ([`fuse::Fusion`], the frame thread's own step) at its recorded joints and
+//!   decided again on the question the recorded watcher was asked ([`record::Watched`]), with
+//!   no arm: every decision of the run, not only its first stop.
+//! - **Scene 4 of `evade demo`** ([`scene4`]): where to put the box so that the loop must stop
+//!   and can replan, checked in the loop's own world model ([`fuse::plan_worlds`],
+//!   [`fuse::plan_in`]).
+//!
 //! Main types: [`run_live`], [`run_live_observed`], [`LiveConfig`], [`LiveOutcome`], [`Event`],
 //! [`FrameTiming`], [`watch::Margin`], [`history::JointHistory`], [`record::Recorder`],
-//! [`LiveError`].
+//! [`fuse::Fusion`], [`replay::DecisionReplay`], [`LiveError`].
 
 #![deny(missing_docs)]
 

@@ -29,6 +29,11 @@ type Result<T> = std::result::Result<T, LiveError>;
 /// Scene 4's box comes into the camera's view this fraction of the motion's duration in.
 pub const APPEAR_FRACTION: f64 = 0.10;
 
+/// The arm comes to rest about this fraction of the motion's duration after the box appears
+/// (the next frame sees it, the stop decelerates at 3 rad/s²; measured in the demo: 0.2–0.3 s
+/// of a 7–8 s motion).
+const STOP_AFTER_FRACTION: f64 = 0.04;
+
 /// Scene 4's simulated camera and the perception behind it: what the robot sees of a world
 /// with the arm at given joints, fused with the scene memory, as a collision world to plan in.
 pub struct Eyes<'a> {
@@ -147,7 +152,7 @@ impl Placement<'_> {
         // The perception check costs a render and a perception each: only a few.
         let mut perception_checks = 0;
         for (percent, footprint) in candidates {
-            if perception_checks == 8 {
+            if perception_checks == 12 {
                 break;
             }
             let tcp = self.arm.fk(&samples[n * percent / 100]).translation;
@@ -178,7 +183,7 @@ impl Placement<'_> {
                 perception_checks += 1;
                 // Where the robot will about be when the watcher has seen the box and the
                 // stop has taken effect.
-                let stop_at = (n as f64 * (APPEAR_FRACTION + 0.15)) as usize;
+                let stop_at = (n as f64 * (APPEAR_FRACTION + STOP_AFTER_FRACTION)) as usize;
                 let stop = samples[stop_at.min(first_hit)];
                 if self.replannable(&object, samples[0], stop, samples[n - 1])? {
                     return Ok(object);
@@ -191,12 +196,16 @@ impl Placement<'_> {
     }
 
     /// Whether the live loop, having seen the cell from the start (`start`) and then `object`
-    /// from `stop` (where the arm will about have stopped), can replan to `goal`: checked in
-    /// the loop's own world model — the frames fused by [`crate::fuse::Fusion`] as the frame
-    /// thread fuses them (unknown space behind the box stays occupied: it is never seen
-    /// empty), the plan worlds of [`crate::fuse::plan_worlds`] with the loop's margin and plan
-    /// clearance, the plan attempt of [`crate::fuse::plan_in`]. The stop and the goal must be
-    /// free and a path between them must exist.
+    /// from `stop` (where the arm will about have stopped), can replan to `goal` and get
+    /// there: checked in the loop's own world model — frames rendered and fused by
+    /// [`crate::fuse::Fusion`] as the frame thread fuses them (unknown space behind the box
+    /// stays occupied: it is never seen empty), the plan worlds of
+    /// [`crate::fuse::plan_worlds`] with the loop's margin and plan clearance, the plan
+    /// attempt of [`crate::fuse::plan_in`]. The stop and the goal must be free, a path between
+    /// them must exist, and the watcher must let it run: frames taken along the replanned
+    /// motion are fused in turn, and at each the rest of the path must stay certified free
+    /// with the margin (space the box hides that the arm leaves is occupied again in the next
+    /// frame, so a path through the box's shadow near the robot's base would stop again).
     fn replannable(
         &self,
         object: &Object,
@@ -210,38 +219,28 @@ impl Placement<'_> {
         seen.objects.push(object.clone());
         let mut fusion = crate::fuse::Fusion::new(eyes.cell, live.world);
         let period = 0.1;
-        let mut last = None;
-        // Two frames before the box (the loop's first frames), two with it from the stop.
-        for (k, (scene, q)) in [
-            (eyes.cell, start),
-            (eyes.cell, start),
-            (&seen, stop),
-            (&seen, stop),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            let seed = self.seed.wrapping_add(k as u64);
+        let mut k = 0u64;
+        let mut look = |fusion: &mut crate::fuse::Fusion, scene: &Scene, q: &Joints| {
+            let seed = self.seed.wrapping_add(k);
             let (frame, _) = render_scene(
                 "scene4-placement",
                 Some(seed),
                 scene,
-                &q,
+                q,
                 eyes.camera,
                 &RenderOptions::kinect_v2(seed),
             );
-            let (_, update) = fusion.fuse(
-                &frame,
-                k as f64 * period,
-                &q,
-                eyes.body,
-                &PerceptionConfig::default(),
-            )?;
-            last = Some(update);
-        }
-        let Some(update) = last else {
-            return Ok(false);
+            let stamp = k as f64 * period;
+            k += 1;
+            fusion
+                .fuse(&frame, stamp, q, eyes.body, &PerceptionConfig::default())
+                .map(|(_, update)| update)
         };
+        // Two frames before the box (the loop's first frames), two with it from the stop.
+        look(&mut fusion, eyes.cell, &start)?;
+        look(&mut fusion, eyes.cell, &start)?;
+        look(&mut fusion, &seen, &stop)?;
+        let update = look(&mut fusion, &seen, &stop)?;
         let fastest = self
             .arm
             .model
@@ -257,17 +256,47 @@ impl Placement<'_> {
             live.plan_clearance,
             live.margin.horizon(period, period, &fastest),
         )?;
-        let free = worlds.tight.is_free(&stop) && worlds.tight.is_free(&goal);
-        let path = free
-            && crate::fuse::plan_in(&worlds, self.arm, &stop, &Goal::Joints(goal), self.motion)
-                .is_ok();
-        tracing::debug!(
-            free,
-            path,
-            remembered = update.remembered_cells,
-            "scene 4: a replan in the loop's world with the box in view"
-        );
-        Ok(path)
+        if !(worlds.tight.is_free(&stop) && worlds.tight.is_free(&goal)) {
+            tracing::debug!("scene 4: the stop or the goal is not free in the loop's world");
+            return Ok(false);
+        }
+        // The loop's first replan is its second plan attempt (planner seed + 1).
+        let motion = MotionConfig {
+            seed: self.motion.seed.wrapping_add(1),
+            ..self.motion.clone()
+        };
+        let Ok((trajectory, waypoints, _, _)) =
+            crate::fuse::plan_in(&worlds, self.arm, &stop, &Goal::Joints(goal), &motion)
+        else {
+            tracing::debug!("scene 4: no replan in the loop's world");
+            return Ok(false);
+        };
+        // The watcher along the replanned motion, about 12 frames of it.
+        let mut rest = crate::watch::RestOfPath::new(&trajectory, &waypoints);
+        let n = trajectory.q.len();
+        for i in (0..n).step_by((n / 12).max(1)).chain([n - 1]) {
+            let q = trajectory.q[i];
+            let update = look(&mut fusion, &seen, &q)?;
+            let world = crate::watch::check_world(
+                eyes.cell,
+                &update.obstacles,
+                eyes.body,
+                &q,
+                self.motion.padding,
+                &live.margin,
+                live.margin.horizon(period, period, &trajectory.qd[i]),
+            )?;
+            if let Some((_, why)) = crate::watch::first_conflict(&world, &rest.from(&q)) {
+                tracing::debug!(
+                    at = i * 100 / n,
+                    why,
+                    "scene 4: the watcher would stop the replanned motion"
+                );
+                return Ok(false);
+            }
+        }
+        tracing::debug!("scene 4: the loop's world allows a replan to the goal with the box in view");
+        Ok(true)
     }
 }
 

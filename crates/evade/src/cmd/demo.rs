@@ -6,14 +6,16 @@
 //! loaded** (any contact raises a protective stop and counts as a collision), renders the
 //! camera frame at the robot's actual joints (read over RTDE), perceives, plans in the
 //! perceived scene, validates, executes over RTDE/URScript with monitoring, and writes
-//! `report/index.html` + `report/summary.json`. Scene 5 (an object crosses the path) runs
-//! through the live loop (`evade_live::run_live`), whose timeline (first sightings, stops,
-//! replans) goes into the report's notes; scene 4 keeps its one-stop watcher.
+//! `report/index.html` + `report/summary.json`. Scenes 4 and 5 (a box put down on the path,
+//! an object crossing it) and every `--scene FILE` with a `[[script]]` run through the live
+//! loop (`evade_live::run_live`), whose timeline (first sightings, stops, replans) goes into
+//! the report. Scene 4's box is placed where the loop's own world model leaves a replan
+//! (`evade_live::scene4::Placement`).
 //!
-//! `--record DIR` writes one ROS 2 bag per scene, `DIR/sceneN.mcap`: scene 5's is the live
+//! `--record DIR` writes one ROS 2 bag per scene, `DIR/NAME.mcap`: a live-loop scene's is the
 //! loop's recording (every frame, joint states, obstacles per frame, paths, events; see
-//! `evade_live::record`); scenes 1–4 hold their one perceived frame, its obstacles, the paths
-//! sent and how the scene ended (scene 4's watcher frames are not recorded).
+//! `evade_live::record`); scenes 1–3 hold their one perceived frame, its obstacles, the path
+//! sent and how the scene ended.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -1054,8 +1056,7 @@ fn live_execute(
 }
 
 /// `--record` of a scene without the live loop: its one frame (at the capture joints), the
-/// obstacles perceived in it, the path sent (and, on /evade/trajectory only, scene 4's
-/// replanned one) and how it ended.
+/// obstacles perceived in it, the path sent and how it ended.
 fn record_one_shot(
     path: &Path,
     frame: &Frame,
