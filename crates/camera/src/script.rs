@@ -154,7 +154,10 @@ fn entry_of(value: &serde_json::Value) -> Result<ScriptEntry, String> {
         "leave_s",
     ];
     if let Some(k) = map.keys().find(|k| !FIELDS.contains(&k.as_str())) {
-        return Err(format!(".{k}: unknown field (expected one of {})", FIELDS.join(", ")));
+        return Err(format!(
+            ".{k}: unknown field (expected one of {})",
+            FIELDS.join(", ")
+        ));
     }
     let text = |k: &str| -> Result<String, String> {
         match map.get(k) {
@@ -318,23 +321,65 @@ leave_s = 5.0
         let again = load_scene_with_script(json.to_str().unwrap()).unwrap();
         assert_eq!(again, loaded);
         // Built-in scenes have no script; a scene without the section has an empty one.
-        assert!(load_scene_with_script("validation-1").unwrap().script.is_empty());
+        assert!(
+            load_scene_with_script("validation-1")
+                .unwrap()
+                .script
+                .is_empty()
+        );
         let plain = write("plain.toml", "start = [0, 0, 0, 0, 0, 0]\n");
-        assert!(load_scene_with_script(plain.to_str().unwrap()).unwrap().script.is_empty());
+        assert!(
+            load_scene_with_script(plain.to_str().unwrap())
+                .unwrap()
+                .script
+                .is_empty()
+        );
     }
 
     #[test]
     fn bad_entries_are_refused_naming_the_file_the_entry_and_the_field() {
         let cases: [(&str, &str, &[&str]); 9] = [
-            ("radius = 0.045", "radius = -0.045", &["script[1] (`forearm`)", "radius"]),
+            (
+                "radius = 0.045",
+                "radius = -0.045",
+                &["script[1] (`forearm`)", "radius"],
+            ),
             ("radius = 0.045\n", "", &["script[1] (`forearm`)", "radius"]),
-            ("shape = \"box\"", "shape = \"cone\"", &["script[0] (`box`)", "cone"]),
-            ("appear_s = 1.5", "appear_s = -1", &["script[0] (`box`)", "appear_s"]),
-            ("leave_s = 5.0", "leave_s = 0.5", &["script[1] (`forearm`)", "leave_s"]),
-            ("appear_s = 1.5", "appear_s = 1.5\ncolour = 3", &["script[0] (`box`)", "colour"]),
-            ("name = \"forearm\"", "name = \"box\"", &["script[1] (`box`)", "twice"]),
-            ("name = \"forearm\"", "name = \"table\"", &["script[1] (`table`)", "twice"]),
-            ("size = [0.1, 0.1, 0.2]", "size = [0.1, 0.1]", &["script[0] (`box`)", "size"]),
+            (
+                "shape = \"box\"",
+                "shape = \"cone\"",
+                &["script[0] (`box`)", "cone"],
+            ),
+            (
+                "appear_s = 1.5",
+                "appear_s = -1",
+                &["script[0] (`box`)", "appear_s"],
+            ),
+            (
+                "leave_s = 5.0",
+                "leave_s = 0.5",
+                &["script[1] (`forearm`)", "leave_s"],
+            ),
+            (
+                "appear_s = 1.5",
+                "appear_s = 1.5\ncolour = 3",
+                &["script[0] (`box`)", "colour"],
+            ),
+            (
+                "name = \"forearm\"",
+                "name = \"box\"",
+                &["script[1] (`box`)", "twice"],
+            ),
+            (
+                "name = \"forearm\"",
+                "name = \"table\"",
+                &["script[1] (`table`)", "twice"],
+            ),
+            (
+                "size = [0.1, 0.1, 0.2]",
+                "size = [0.1, 0.1]",
+                &["script[0] (`box`)", "size"],
+            ),
         ];
         for (k, (from, to, wanted)) in cases.iter().enumerate() {
             assert!(SCENE.contains(from), "case {k}");
@@ -351,9 +396,14 @@ leave_s = 5.0
             .unwrap_err()
             .to_string();
         assert!(err.contains("s.toml") && err.contains("list"), "{err}");
-        let err = parse_script(r#"{"script": [{"name": "a"}]}"#, "s.json", SceneFormat::Json, &[])
-            .unwrap_err()
-            .to_string();
+        let err = parse_script(
+            r#"{"script": [{"name": "a"}]}"#,
+            "s.json",
+            SceneFormat::Json,
+            &[],
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("s.json: script[0] (`a`)"), "{err}");
     }
 

@@ -74,13 +74,13 @@
 #![deny(missing_docs)]
 
 pub mod contacts;
+pub mod fuse;
 pub mod history;
 pub mod latency;
 pub mod priority;
 pub mod rebase;
 pub mod record;
 pub mod replay;
-pub mod fuse;
 mod run;
 pub mod scene4;
 pub mod stages;

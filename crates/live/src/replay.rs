@@ -172,9 +172,9 @@ pub fn replay_decisions(
                 worlds.len()
             )));
         };
-        let joints = tf.joints.ok_or_else(|| {
-            bad(format!("frame {k} has no joint state (/joint_states)"))
-        })?;
+        let joints = tf
+            .joints
+            .ok_or_else(|| bad(format!("frame {k} has no joint state (/joint_states)")))?;
         if joints != world.joints {
             return Err(bad(format!(
                 "frame {k}: the joints of /joint_states at its stamp, {joints:?}, are not those its world message was perceived at, {:?}",
@@ -197,8 +197,7 @@ pub fn replay_decisions(
                     .ok_or_else(|| {
                         bad(format!(
                             "frame {k} watched path {}, but {} paths were recorded",
-                            w.path,
-                            n_paths
+                            w.path, n_paths
                         ))
                     })?
                     .from(&w.q);

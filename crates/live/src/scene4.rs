@@ -295,7 +295,9 @@ impl Placement<'_> {
                 return Ok(false);
             }
         }
-        tracing::debug!("scene 4: the loop's world allows a replan to the goal with the box in view");
+        tracing::debug!(
+            "scene 4: the loop's world allows a replan to the goal with the box in view"
+        );
         Ok(true)
     }
 }

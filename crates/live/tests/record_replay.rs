@@ -209,7 +209,10 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
     assert_eq!(decisions.frames.len(), worlds.len());
     let (recorded_stop_frames, replayed_stop_frames) = decisions.stops();
     assert_eq!(recorded_stop_frames, stops);
-    assert_eq!(replayed_stop_frames, stops, "every recorded stop decided again");
+    assert_eq!(
+        replayed_stop_frames, stops,
+        "every recorded stop decided again"
+    );
     for f in decisions.differing() {
         eprintln!("decision replay differs at frame {}: {f:?}", f.frame);
     }
@@ -241,15 +244,8 @@ fn a_recorded_run_replays_to_the_same_world_and_the_same_stop() {
         },
         ..test_config()
     };
-    let other = replay_decisions(
-        &recorded,
-        &truth,
-        &body,
-        motion.padding,
-        &perception,
-        &wide,
-    )
-    .unwrap();
+    let other =
+        replay_decisions(&recorded, &truth, &body, motion.padding, &perception, &wide).unwrap();
     assert!(
         !other.differing().is_empty(),
         "a 25 cm margin changed no decision"

@@ -230,7 +230,7 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             Err(e) => {
                 eprintln!("{name}: FAILED: {e:#}");
                 let mut section = SceneSection::new(SceneSummary {
-                    name: name.into(),
+                    name: name.clone(),
                     obstacles_known: 0,
                     obstacles_unknown: 0,
                     plan_us: 0,
@@ -513,7 +513,8 @@ fn run_scene(
     match &dynamic {
         Dynamic::Static => {}
         Dynamic::AppearingBox => {
-            let eyes = Eyes::new(truth, camera, &body, segmenter, motion.padding);
+            let watching = live_camera(camera);
+            let eyes = Eyes::new(truth, &watching, &body, segmenter, motion.padding);
             let placement = Placement {
                 eyes: &eyes,
                 arm: &arm,
@@ -910,7 +911,6 @@ fn live_execute(
     live_latency: &mut Vec<String>,
     record: Option<&Path>,
 ) -> Result<Executed> {
-    let moving = script.iter().any(|s| s.velocity != DVec3::ZERO);
     let clock = evade_live::Clock::start();
     let ports = sim.handle.ports();
     let endpoints = Endpoints {
@@ -928,14 +928,9 @@ fn live_execute(
             Some((j.q, j.qd))
         }),
     )?;
-    // Scene 4 watches through the report camera (the box's placement was checked with it);
-    // scene 5 at half its resolution, to keep up with a moving object on two cores.
-    let live_camera = if moving {
-        camera.half()
-    } else {
-        camera.clone()
-    };
-    let mut camera_config = SimCameraConfig::new(live_camera);
+    // The loop watches at half the report camera's resolution, to keep up at its rate on two
+    // cores (scene 4's box placement is checked with the same camera: `live_camera`).
+    let mut camera_config = SimCameraConfig::new(live_camera(camera));
     camera_config.rate_hz = LIVE_RATE_HZ;
     let reader = evade_live::history::rtde_joint_reader(endpoints.rtde)?;
     let mut source = SimCamera::start(cell.clone(), script, camera_config, clock.origin(), reader)
@@ -1135,6 +1130,11 @@ fn record_one_shot(
     }
     recorder.finish()?;
     Ok(())
+}
+
+/// The live loop's camera in the demo: the report camera at half its resolution.
+fn live_camera(camera: &CameraInfo) -> CameraInfo {
+    camera.half()
 }
 
 /// The live loop's simulated camera rate in the demo, Hz.

@@ -74,9 +74,7 @@ pub fn bench_live(a: &BenchLiveArgs) -> Result<ExitCode> {
         }
         None => (validation_1(), None),
     };
-    let goal = cell
-        .goal
-        .ok_or_else(|| anyhow!("the scene has no goal"))?;
+    let goal = cell.goal.ok_or_else(|| anyhow!("the scene has no goal"))?;
     let arm = Arm::new(cell.robot.model.clone(), cell.robot.tcp);
     let body = RobotBody::from_spec(&cell.robot).context("robot body")?;
     let segmenter = if a.no_cnn {

@@ -394,7 +394,9 @@ pub struct RunArgs {
 fn replay_decisions(config: &RunConfig, cell: &Scene, body: &RobotBody) -> Result<ExitCode> {
     let source = &config.camera.source;
     if !source.ends_with(".mcap") {
-        bail!("--replay-decisions replays a recorded run: give --frames FILE.mcap (got `{source}`)");
+        bail!(
+            "--replay-decisions replays a recorded run: give --frames FILE.mcap (got `{source}`)"
+        );
     }
     let perception = PerceptionConfig {
         self_padding: config.perception.self_padding,
