@@ -99,6 +99,23 @@ fn a_recorded_run_reads_back_with_evade_and_with_rosbags() {
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
 
+    // The decision replay of the recording: every frame decided again, the same decisions.
+    let replay = evade()
+        .arg("run")
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--frames")
+        .arg(&bag)
+        .arg("--replay-decisions")
+        .output()
+        .unwrap();
+    let replay_err = String::from_utf8_lossy(&replay.stderr);
+    assert!(replay.status.success(), "{replay_err}");
+    let replayed: serde_json::Value = serde_json::from_slice(&replay.stdout).unwrap();
+    assert_eq!(replayed["frames"], frames, "{replayed}");
+    assert_eq!(replayed["same_decisions"], true, "{replayed}");
+    assert!(replayed["watched"].as_u64().unwrap() > 0, "{replayed}");
+
     // evade reads it: topics and counts, and the loop's source with no flags.
     let info = evade()
         .args(["bag", "info", "--json"])
