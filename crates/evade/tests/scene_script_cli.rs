@@ -89,7 +89,10 @@ fn a_bad_script_entry_is_refused_naming_the_file_the_entry_and_the_field() {
     ] {
         assert!(stderr.contains(want), "`{want}` not in: {stderr}");
     }
-    assert!(!dir.join("report").exists(), "nothing is written for a bad scene");
+    assert!(
+        !dir.join("report").exists(),
+        "nothing is written for a bad scene"
+    );
 
     let plain = scene_file(&dir, "plain.toml", "");
     let out = evade()
