@@ -118,7 +118,9 @@ pub use scene::{
 };
 pub use shape::{Object, Shape};
 pub use validate::{DenseValidator, validate_path_dense};
-pub use world::{CheckStats, CollisionWorld, Contact, ContactKind, MOTION_RESOLUTION, Proximity};
+pub use world::{
+    CheckStats, CheckWork, CollisionWorld, Contact, ContactKind, MOTION_RESOLUTION, Proximity,
+};
 
 /// Errors of this crate.
 #[derive(Debug, thiserror::Error)]

@@ -13,6 +13,9 @@ use crate::{GeometryError, Scene};
 use grid::Grid;
 
 thread_local! {
+    /// This thread's [`CheckWork`] so far.
+    static WORK: std::cell::Cell<CheckWork> =
+        const { std::cell::Cell::new(CheckWork { states: 0, evaluations: 0 }) };
     /// Posed sphere centres of the current check (scratch, one per thread).
     static POSED: std::cell::RefCell<Vec<DVec3>> = const { std::cell::RefCell::new(Vec::new()) };
     /// Per-link motion-bound sums of the current segment check (scratch, one per thread).
@@ -97,6 +100,30 @@ impl std::fmt::Display for Proximity {
             )
         }
     }
+}
+
+/// What the fast checker has done on the calling thread since the thread started (every
+/// world together): a machine-independent measure of a planner's collision-checking work, for
+/// comparing planner versions on a loaded machine ([`CollisionWorld::thread_work`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CheckWork {
+    /// Exact configuration checks (`is_free`, `check`, and the end checks of segment checks).
+    pub states: u64,
+    /// Evaluations of the certified segment checks' interval search (each poses the body and
+    /// bounds its clearance over an interval; about twice the cost of a state check on the
+    /// MotionBenchMaker UR5 scenes).
+    pub evaluations: u64,
+}
+
+#[inline(always)]
+fn count_work(states: u64, evaluations: u64) {
+    WORK.with(|w| {
+        let c = w.get();
+        w.set(CheckWork {
+            states: c.states + states,
+            evaluations: c.evaluations + evaluations,
+        });
+    });
 }
 
 /// Counters of a motion check.
@@ -574,6 +601,7 @@ impl CollisionWorld {
     /// them (into a per-thread scratch buffer, so no allocation after a thread's first call).
     #[inline]
     fn find_hit(&self, frames: &[Pose; 7]) -> Option<(usize, Hit)> {
+        count_work(1, 0);
         POSED.with_borrow_mut(|posed| {
             if posed.len() < self.sx.len() {
                 posed.resize(self.sx.len(), DVec3::ZERO);
@@ -922,6 +950,12 @@ impl CollisionWorld {
         }
     }
 
+    /// The calling thread's [`CheckWork`] so far (all worlds together); the difference of two
+    /// readings is the work done in between.
+    pub fn thread_work() -> CheckWork {
+        WORK.with(|w| w.get())
+    }
+
     /// Whether `q` is collision-free (non-finite joints are not).
     #[inline]
     pub fn is_free(&self, q: &Joints) -> bool {
@@ -1166,6 +1200,7 @@ impl CollisionWorld {
             }
             let frames = self.body.frames(&lerp(tm));
             stats.states += 1;
+            count_work(0, 1);
             let hit = match self.evaluate(&frames, dq, half, bounds, posed) {
                 Evaluation::Hit(l, h) => Some((l, h)),
                 Evaluation::Free { reach, .. } if reach >= half => continue,

@@ -1,6 +1,9 @@
 //! Runs the benchmark problem sets without the CLI (the same code as `evade bench plan`):
 //! `cargo run --release -p evade-planner --example bench_sets -- [seed|tabletop|ur5-urdf] [count]
-//! [--validate] [--repeat N] [--reference SECONDS] [--range RAD]`.
+//! [--validate] [--repeat N] [--reference SECONDS] [--range RAD]`, or
+//! `… --example bench_sets -- moveit DIR [--every N] [--validate]` for a MotionBenchMaker
+//! directory (embedded UR5 + Robotiq; `evade bench plan --moveit DIR` without the CLI), with a
+//! line per set.
 //!
 //! `--repeat N` plans each solved problem N times and reports the fastest run (use it on a
 //! loaded machine); `--reference SECONDS` runs a reference search of that many seconds on
@@ -13,7 +16,11 @@ use evade_planner::{PlannerConfig, Termination};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let set = args.get(1).map_or("tabletop", String::as_str);
-    let count: usize = args.get(2).map_or(Ok(200), |s| s.parse())?;
+    let count: usize = if set == "moveit" {
+        0
+    } else {
+        args.get(2).map_or(Ok(200), |s| s.parse())?
+    };
     let validate = args.iter().any(|a| a == "--validate");
     let value = |name: &str| -> Option<&str> {
         args.iter()
@@ -32,6 +39,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             count,
             1,
         )?,
+        "moveit" => {
+            let dir = args.get(2).ok_or("moveit needs a directory")?;
+            let robot = evade_geometry::RobotSpec {
+                urdf: Some(evade_geometry::UrdfSource::Builtin(
+                    &evade_geometry::robots::UR5_ROBOTIQ85,
+                )),
+                ..evade_geometry::RobotSpec::ur(RobotModel::builtin("ur5")?)
+            };
+            let sampling = problems::Sampling {
+                every: value("--every").map_or(Ok(1), str::parse)?,
+                limit: value("--limit").map(str::parse).transpose()?,
+            };
+            problems::moveit_dir(std::path::Path::new(dir), &robot, sampling)?
+        }
         other => return Err(format!("unknown set {other}").into()),
     };
     let mut config = PlannerConfig::seeded(1);
@@ -39,12 +60,52 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(range) = value("--range") {
         config.rrt.range = range.parse()?;
     }
+    // Planner and simplifier parameters, for sweeps (defaults: the library's).
+    let float = |name: &str, into: &mut f64| -> Result<(), Box<dyn std::error::Error>> {
+        if let Some(v) = value(name) {
+            *into = v.parse()?;
+        }
+        Ok(())
+    };
+    float("--lazy", &mut config.rrt.resolution)?;
+    float("--narrow-range", &mut config.rrt.narrow_range)?;
+    float("--narrow-res", &mut config.rrt.narrow_resolution)?;
+    if let Some(v) = value("--narrow-after") {
+        config.rrt.narrow_after = v.parse()?;
+    }
+    if let Some(s) = config.simplifier.as_mut() {
+        float("--simp-res", &mut s.resolution)?;
+        if let Some(v) = value("--attempts") {
+            s.shortcut_attempts = v.parse()?;
+        }
+        if let Some(v) = value("--failures") {
+            s.max_failures_in_a_row = v.parse()?;
+        }
+        if let Some(v) = value("--budget") {
+            s.motion_budget = v.parse()?;
+        }
+        if let Some(v) = value("--smooth") {
+            s.smoothing_passes = v.parse()?;
+        }
+    }
     let options = RunOptions {
         validate,
         repeat,
         reference_seconds,
     };
     let r = problems::run_with(&problems, &config, &options)?;
+    for (name, s) in &r.sets {
+        println!(
+            "{name:<22} {:>3}/{:<3} invalid {} total median {:>8.1} p95 {:>8.1} max {:>9.1} µs (plan median {:>8.1})",
+            s.solved,
+            s.valid,
+            s.invalid_paths,
+            s.total_us.median,
+            s.total_us.p95,
+            s.total_us.max,
+            s.plan_us.median
+        );
+    }
     println!(
         "{set}: {}/{} solved ({:.1} %), of the solvable {}/{} ({:.1} %), direct {}, checks {:.0}, \
          invalid {}{}, best of {}",

@@ -177,8 +177,12 @@ impl CheckCounter {
 
 impl CheckCounter {
     /// A cheap *uncertified* filter for segment a→b: the states at steps of at most
-    /// `resolution` radians (b first, then from a), each counted as a state check. `false`
-    /// proves a collision; `true` proves nothing between the samples.
+    /// `resolution` radians, each counted as a state check. `false` proves a collision;
+    /// `true` proves nothing between the samples.
+    ///
+    /// The order is coarse to fine (`b`, then the midpoint, the quarter points, …: the
+    /// van der Corput order of the steps), so an obstacle across the middle of the segment is
+    /// found after a few states rather than after walking half of it.
     pub fn sampled_motion<W: StateValidityChecker + ?Sized>(
         &self,
         world: &W,
@@ -190,11 +194,29 @@ impl CheckCounter {
             return false;
         }
         let n = (distance(a, b) / resolution).ceil() as usize;
-        for k in 1..n {
-            let q = interpolate(a, b, k as f64 / n as f64);
-            if !self.is_valid(world, &q) {
-                return false;
+        if n < 2 {
+            return true;
+        }
+        // Each k in 1..n once: the top stride's multiples, then at every halved stride the
+        // odd multiples of it.
+        let mut stride = 1usize << (usize::BITS - 1 - n.leading_zeros());
+        let mut first = true;
+        while stride >= 1 {
+            let (start, step) = if first {
+                (stride, stride)
+            } else {
+                (stride, 2 * stride)
+            };
+            let mut k = start;
+            while k < n {
+                let q = interpolate(a, b, k as f64 / n as f64);
+                if !self.is_valid(world, &q) {
+                    return false;
+                }
+                k += step;
             }
+            first = false;
+            stride /= 2;
         }
         true
     }
@@ -227,6 +249,65 @@ impl CheckCounter {
         }
         self.sampled_motion(world, a, b, resolution)
             && self.check_motion_within(world, a, b, budget)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    /// Records the joint-1 value of every state asked about; invalid where joint 1 equals
+    /// `wall` (to the rounding of the interpolation).
+    struct Recorder {
+        asked: Mutex<Vec<f64>>,
+        wall: Option<f64>,
+    }
+
+    impl StateValidityChecker for Recorder {
+        fn is_valid(&self, q: &Joints) -> bool {
+            self.asked.lock().expect("not poisoned").push(q[0]);
+            self.wall.is_none_or(|w| (q[0] - w).abs() > 1e-9)
+        }
+        fn invalid_reason(&self, _: &Joints) -> Option<String> {
+            None
+        }
+    }
+
+    /// The coarse-to-fine order asks about `b` and each interior step `k/n` exactly once,
+    /// and any invalid one of them makes the answer `false`.
+    #[test]
+    fn sampled_motion_visits_every_step_once_coarse_to_fine() {
+        let a = [0.0; 6];
+        for n in 1..70usize {
+            let b = [n as f64, 0.0, 0.0, 0.0, 0.0, 0.0];
+            let world = Recorder {
+                asked: Mutex::new(Vec::new()),
+                wall: None,
+            };
+            let counter = CheckCounter::default();
+            assert!(counter.sampled_motion(&world, &a, &b, 1.0));
+            let asked = world.asked.lock().expect("not poisoned").clone();
+            assert_eq!(asked[0], n as f64, "n = {n}: b first");
+            let mut steps: Vec<i64> = asked[1..].iter().map(|v| v.round() as i64).collect();
+            if n >= 4 {
+                // The first interior state is a coarse one, not the neighbour of a.
+                assert!(steps[0] as usize >= n / 4, "n = {n}: {steps:?}");
+            }
+            steps.sort_unstable();
+            assert_eq!(steps, (1..n as i64).collect::<Vec<_>>(), "n = {n}");
+            assert_eq!(counter.state_checks(), n as u64);
+            for wall in 1..=n {
+                let blocked = Recorder {
+                    asked: Mutex::new(Vec::new()),
+                    wall: Some(wall as f64),
+                };
+                assert!(
+                    !counter.sampled_motion(&blocked, &a, &b, 1.0),
+                    "n = {n}, {wall}"
+                );
+            }
+        }
     }
 }
 

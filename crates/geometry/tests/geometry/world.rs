@@ -348,3 +348,129 @@ fn nearest_names_the_pair_of_least_distance() {
     );
     assert!(world.nearest(&[f64::NAN; 6]).is_none());
 }
+
+/// A MotionBenchMaker scene of the repository's sample (rotated boxes around the UR5 +
+/// Robotiq) as a scene of the embedded robot.
+fn motionbenchmaker_scene(set: &str) -> Scene {
+    let ps = evade_geometry::moveit::read_planning_scene(&crate::data(&format!(
+        "motionbenchmaker/{set}/scene0001.yaml"
+    )))
+    .unwrap();
+    let robot = evade_geometry::RobotSpec {
+        urdf: Some(evade_geometry::UrdfSource::Builtin(
+            &evade_geometry::robots::UR5_ROBOTIQ85,
+        )),
+        ..evade_geometry::RobotSpec::ur(RobotModel::builtin("ur5").unwrap())
+    };
+    ps.to_scene(robot).unwrap()
+}
+
+/// The checker's verdicts pinned to the dense validator's exact primitives (which share no
+/// code with the checker's bounding hierarchy) on random configurations and segments: the
+/// same verdict for every state, and a certified segment never contradicted.
+fn check_against_dense(scene: &Scene, seed: u64, states: usize, segments: usize) {
+    let world = CollisionWorld::new(scene).unwrap();
+    let dense = DenseValidator::new(scene).unwrap();
+    let mut rng = StdRng::seed_from_u64(seed);
+    let (mut free, mut hit) = (0, 0);
+    for _ in 0..states {
+        let q = random_q(&mut rng);
+        let fast = world.is_free(&q);
+        let slow = dense.check_state(&q);
+        assert_eq!(fast, slow.is_none(), "{q:?}: fast {fast}, dense {slow:?}");
+        assert_eq!(world.clearance(&q) > 0.0, fast, "{q:?}");
+        if fast { free += 1 } else { hit += 1 }
+    }
+    assert!(
+        free > states / 20 && hit > states / 20,
+        "free {free}, colliding {hit}"
+    );
+    let (mut certified, mut refused, mut tries) = (0, 0, 0);
+    while certified + refused < segments && tries < 100_000 {
+        tries += 1;
+        let a = random_q(&mut rng);
+        if !world.is_free(&a) {
+            continue;
+        }
+        let reach = [0.1, 0.5, 1.5][(certified + refused) % 3];
+        let b: Joints = std::array::from_fn(|j| a[j] + rng.random_range(-reach..reach));
+        let free = world.motion_free(&a, &b);
+        assert_eq!(free, world.first_collision_on_motion(&a, &b).is_none());
+        if free {
+            certified += 1;
+            let d = dense.validate_path(&[a, b], 2e-3);
+            assert!(
+                d.is_ok(),
+                "certified free {a:?} → {b:?} but dense finds {d:?}"
+            );
+        } else {
+            refused += 1;
+        }
+    }
+    assert!(
+        certified > segments / 10 && refused > segments / 10,
+        "certified {certified}, refused {refused}"
+    );
+}
+
+#[test]
+fn motionbenchmaker_scenes_agree_with_the_dense_validator() {
+    for (k, set) in ["cage_ur5", "bookshelf_thin_ur5", "table_pick_ur5"]
+        .iter()
+        .enumerate()
+    {
+        check_against_dense(&motionbenchmaker_scene(set), 40 + k as u64, 600, 60);
+    }
+}
+
+/// A cell cluttered with 150 small rotated boxes and spheres besides the busy cell's shapes.
+#[test]
+fn scenes_of_more_than_64_objects_agree_with_the_dense_validator() {
+    let mut scene = busy_cell();
+    let mut rng = StdRng::seed_from_u64(12);
+    for i in 0..150 {
+        let centre = DVec3::new(
+            rng.random_range(-0.6..0.6),
+            rng.random_range(-0.6..0.6),
+            rng.random_range(0.0..0.7),
+        );
+        let shape = if i % 2 == 0 {
+            Shape::Sphere {
+                radius: rng.random_range(0.01..0.03),
+            }
+        } else {
+            Shape::Box {
+                size: DVec3::new(0.03, 0.04, 0.05),
+            }
+        };
+        let pose = Pose::from_ur([centre.x, centre.y, centre.z, 0.3, -0.2, 0.1]);
+        scene
+            .objects
+            .push(Object::new(format!("clutter{i}"), shape, pose));
+    }
+    check_against_dense(&scene, 13, 400, 45);
+}
+
+/// Removing objects and allowing contacts keep the checker's per-object data in step: the
+/// verdicts still match a world built afresh from the remaining objects and allowances.
+#[test]
+fn removing_objects_and_allowing_contacts_keep_the_checker_consistent() {
+    let scene = motionbenchmaker_scene("bookshelf_thin_ur5");
+    let mut world = CollisionWorld::new(&scene).unwrap();
+    let names: Vec<String> = scene.objects.iter().map(|o| o.name.clone()).collect();
+    let mut kept = scene.clone();
+    for name in names.iter().step_by(3) {
+        assert!(world.remove_object(name));
+        kept.objects.retain(|o| &o.name != name);
+    }
+    let link = world.body().link_name(3).to_string();
+    let other = kept.objects[1].name.clone();
+    world.allow_contact(&link, &other).unwrap();
+    kept.allowed_contacts.push((link, other));
+    let fresh = CollisionWorld::new(&kept).unwrap();
+    let mut rng = StdRng::seed_from_u64(14);
+    for _ in 0..1500 {
+        let q = random_q(&mut rng);
+        assert_eq!(world.is_free(&q), fresh.is_free(&q), "{q:?}");
+    }
+}
