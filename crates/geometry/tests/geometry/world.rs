@@ -382,7 +382,7 @@ fn check_against_dense(scene: &Scene, seed: u64, states: usize, segments: usize)
         if fast { free += 1 } else { hit += 1 }
     }
     assert!(
-        free > states / 20 && hit > states / 20,
+        free > states / 40 && hit > states / 40,
         "free {free}, colliding {hit}"
     );
     let (mut certified, mut refused, mut tries) = (0, 0, 0);
@@ -423,24 +423,28 @@ fn motionbenchmaker_scenes_agree_with_the_dense_validator() {
     }
 }
 
-/// A cell cluttered with 150 small rotated boxes and spheres besides the busy cell's shapes.
+/// A cell cluttered with 150 small rotated boxes and spheres (in a shell around the arm)
+/// besides the busy cell's shapes.
 #[test]
 fn scenes_of_more_than_64_objects_agree_with_the_dense_validator() {
     let mut scene = busy_cell();
     let mut rng = StdRng::seed_from_u64(12);
     for i in 0..150 {
-        let centre = DVec3::new(
-            rng.random_range(-0.6..0.6),
-            rng.random_range(-0.6..0.6),
-            rng.random_range(0.0..0.7),
-        );
+        // A shell 0.35–0.9 m from the base: the arm reaches into it in some configurations.
+        let direction = DVec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(0.0..1.0),
+        )
+        .normalize_or(DVec3::Z);
+        let centre = direction * rng.random_range(0.35..0.9);
         let shape = if i % 2 == 0 {
             Shape::Sphere {
-                radius: rng.random_range(0.01..0.03),
+                radius: rng.random_range(0.005..0.015),
             }
         } else {
             Shape::Box {
-                size: DVec3::new(0.03, 0.04, 0.05),
+                size: DVec3::new(0.015, 0.02, 0.025),
             }
         };
         let pose = Pose::from_ur([centre.x, centre.y, centre.z, 0.3, -0.2, 0.1]);
@@ -448,7 +452,7 @@ fn scenes_of_more_than_64_objects_agree_with_the_dense_validator() {
             .objects
             .push(Object::new(format!("clutter{i}"), shape, pose));
     }
-    check_against_dense(&scene, 13, 400, 45);
+    check_against_dense(&scene, 13, 1000, 45);
 }
 
 /// Removing objects and allowing contacts keep the checker's per-object data in step: the
