@@ -21,7 +21,10 @@
 //!   (which pair touches), [`CollisionWorld::clearance`], [`CollisionWorld::nearest`]
 //!   (the closest pair and its signed distance: penetration depth, or clearance) and the certified segment checks
 //!   [`CollisionWorld::motion_free`] / [`CollisionWorld::first_collision_on_motion`]
-//!   (clearance stepping with configuration-dependent motion bounds, below).
+//!   (clearance stepping with configuration-dependent motion bounds, below);
+//!   [`CollisionWorld::thread_work`] counts the state checks and certified-search
+//!   evaluations made on the calling thread ([`CheckWork`]), a load-independent measure of a
+//!   planner's checking work.
 //! - [`validate`]: a brute-force dense validator written separately (exact distances,
 //!   tiny steps) to check the fast checker and every planned path.
 //! - [`moveit`]: MoveIt `PlanningScene` YAML to scene objects and allowed contacts.
