@@ -311,7 +311,7 @@ fn pass_cell(summary: &SceneSummary) -> &'static str {
     }
 }
 
-const COLUMNS: [&str; 10] = [
+const COLUMNS: [&str; 11] = [
     "name",
     "obstacles_known",
     "obstacles_unknown",
@@ -322,9 +322,10 @@ const COLUMNS: [&str; 10] = [
     "collisions",
     "executed",
     "replanned",
+    "safe_stop",
 ];
 
-fn summary_cells(s: &SceneSummary) -> [String; 10] {
+fn summary_cells(s: &SceneSummary) -> [String; 11] {
     [
         escape_html(&s.name),
         s.obstacles_known.to_string(),
@@ -336,6 +337,7 @@ fn summary_cells(s: &SceneSummary) -> [String; 10] {
         s.collisions.to_string(),
         s.executed.to_string(),
         s.replanned.to_string(),
+        s.safe_stop.to_string(),
     ]
 }
 
@@ -352,7 +354,7 @@ fn write_overview(out: &mut String, page: &ReportPage) {
     };
     let _ = writeln!(
         out,
-        "<p>{} scene(s): {verdict} (pass = executed with 0 collisions). \
+        "<p>{} scene(s): {verdict} (pass = executed, or ended in a safe stop where the scene allows one, with 0 collisions). \
          The same numbers are in <a href=\"{SUMMARY_FILE}\"><code>{SUMMARY_FILE}</code></a>.</p>",
         summary.scenes.len()
     );

@@ -23,7 +23,7 @@
 //! let summary = SceneSummary {
 //!     name: "scene1".into(), obstacles_known: 2, obstacles_unknown: 0, plan_us: 850,
 //!     path_length_rad: 2.1, execution_s: 3.4, max_tracking_error_rad: 0.002,
-//!     collisions: 0, executed: true, replanned: false,
+//!     collisions: 0, executed: true, replanned: false, safe_stop: false,
 //! };
 //! let page = ReportPage {
 //!     title: "evade demo".into(), subtitle: String::new(),

@@ -31,12 +31,17 @@ pub struct SceneSummary {
     pub executed: bool,
     /// Whether the robot stopped and replanned on the way.
     pub replanned: bool,
+    /// Whether the scene ended in a safe stop that its rule allows instead of at the goal (a
+    /// person's forearm keeping the path blocked: the arm stopped, no contact while moving).
+    #[serde(default)]
+    pub safe_stop: bool,
 }
 
 impl SceneSummary {
-    /// Whether the scene counts as a success: executed, with no collision.
+    /// Whether the scene counts as a success: executed, or ended in an allowed safe stop, with
+    /// no collision.
     pub fn passed(&self) -> bool {
-        self.executed && self.collisions == 0
+        (self.executed || self.safe_stop) && self.collisions == 0
     }
 
     /// Checks that the name is non-empty and every real number finite and non-negative.
@@ -156,6 +161,7 @@ mod tests {
             collisions: 0,
             executed: true,
             replanned: false,
+            safe_stop: false,
         }
     }
 
@@ -179,6 +185,7 @@ mod tests {
             "collisions",
             "executed",
             "replanned",
+            "safe_stop",
         ];
         let scene = object["scenes"][0].as_object().unwrap();
         assert_eq!(scene.len(), expected.len());
@@ -233,11 +240,23 @@ mod tests {
     }
 
     #[test]
-    fn passing_needs_execution_without_collisions() {
+    fn passing_needs_execution_or_an_allowed_safe_stop_without_collisions() {
         let mut s = scene("a");
         assert!(s.passed());
         s.collisions = 1;
         assert!(!s.passed());
         assert!(!Report::default().all_passed());
+        // Not executed: a failure, unless it ended in an allowed safe stop.
+        let mut s = scene("b");
+        s.executed = false;
+        assert!(!s.passed());
+        s.safe_stop = true;
+        assert!(s.passed());
+        s.collisions = 1;
+        assert!(!s.passed());
+        // Files written before the field read as no safe stop.
+        let old = br#"{"scenes":[{"name":"c","obstacles_known":0,"obstacles_unknown":0,"plan_us":0,"path_length_rad":0.0,"execution_s":0.0,"max_tracking_error_rad":0.0,"collisions":0,"executed":false,"replanned":false}]}"#;
+        let r = Report::from_json_bytes(old).unwrap();
+        assert!(!r.scenes[0].safe_stop && !r.all_passed());
     }
 }

@@ -29,6 +29,7 @@ fn seed() -> Vec<u8> {
             collisions: 0,
             executed: true,
             replanned: i == 3,
+            safe_stop: false,
         })
         .collect();
     Report { scenes }.to_json().unwrap().into_bytes()

@@ -1488,6 +1488,7 @@ impl Host for ControllerHost {
                 st.motion = Motion::Servo {
                     target,
                     feedforward,
+                    feedforward_left: t + 2.0 * dt,
                     gain: servo_gain(gain, lookahead_time, dt),
                 };
                 block_for = Some(t);

@@ -300,6 +300,13 @@ pub enum Motion {
         target: Joints,
         /// Feed-forward velocity estimated from consecutive targets.
         feedforward: Joints,
+        /// Seconds of controller time the feed-forward still applies: the `servoj` call's
+        /// period and two ticks of grace. A target that no new call replaces is then held,
+        /// not run past: the feed-forward alone would carry the arm `feedforward / gain`
+        /// beyond it (5 cm-scale at full speed) whenever the program is late — which a real
+        /// controller's interpreter, ticking in lock-step with it, never is, and this one,
+        /// on a loaded machine, can be.
+        feedforward_left: f64,
         /// Proportional gain, 1/s.
         gain: f64,
     },
@@ -588,8 +595,15 @@ impl Motion {
             Motion::Servo {
                 target,
                 feedforward,
+                feedforward_left,
                 gain,
             } => {
+                let feedforward = if *feedforward_left > 0.0 {
+                    *feedforward_left -= dt;
+                    *feedforward
+                } else {
+                    [0.0; 6]
+                };
                 for j in 0..6 {
                     // proportional pull, never faster than the joint can still stop on the
                     // target (so a large step converges instead of oscillating on the
@@ -800,6 +814,7 @@ mod tests {
             let mut m = Motion::Servo {
                 target,
                 feedforward: ff,
+                feedforward_left: 3.0 * dt,
                 gain: servo_gain(300.0, 0.1, dt),
             };
             m.step(&mut state, &lim, dt, &arm);
@@ -812,6 +827,45 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A program that falls behind (no new `servoj` for many ticks) leaves the arm braking to
+    /// its last target, not settling `feedforward / gain` beyond it.
+    #[test]
+    fn a_late_servo_target_is_held_not_run_past() {
+        let arm = Arm::without_tool(RobotModel::ur3());
+        let lim = limits();
+        let dt = 0.002;
+        let run = |feedforward_left: f64| {
+            let mut state = JointState::at_rest([0.0; 6]);
+            let servo = |target: Joints| Motion::Servo {
+                target,
+                feedforward: [0.5, 0.0, 0.0, 0.0, 0.0, 0.0],
+                feedforward_left,
+                gain: servo_gain(300.0, 0.1, dt),
+            };
+            // Moving at 0.5 rad/s along joint 1 with the target keeping up...
+            let mut target = [0.0; 6];
+            for _ in 0..400 {
+                target[0] += 0.5 * dt;
+                servo(target).step(&mut state, &lim, dt, &arm);
+            }
+            // ...then the program stalls for 1 s on its last target.
+            let mut m = servo(target);
+            let mut beyond = f64::MIN;
+            for _ in 0..500 {
+                m.step(&mut state, &lim, dt, &arm);
+                beyond = beyond.max(state.q[0] - target[0]);
+            }
+            (beyond, state.q[0] - target[0])
+        };
+        let (beyond, rest) = run(3.0 * dt);
+        assert!(rest.abs() < 0.002, "at rest {rest} from the target");
+        // A feed-forward that never expires keeps the arm far beyond it (the braking
+        // overshoot on the way is the same: the joint's acceleration limit).
+        let (beyond_old, rest_old) = run(f64::INFINITY);
+        assert!(rest_old > 0.04, "{rest_old}");
+        assert!(beyond <= beyond_old + 1e-9, "{beyond} vs {beyond_old}");
     }
 
     #[test]

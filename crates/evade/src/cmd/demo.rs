@@ -240,6 +240,7 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
                     collisions: 0,
                     executed: false,
                     replanned: false,
+                    safe_stop: false,
                 });
                 section.description = description.to_string();
                 section.notes.push(format!("the scene failed: {e:#}"));
@@ -632,6 +633,7 @@ fn run_scene(
         collisions: collisions as usize,
         executed,
         replanned: exec.replanned,
+        safe_stop: !executed && dynamic.may_stop_safely() && exec.safe_stop,
     };
 
     // Pictures.

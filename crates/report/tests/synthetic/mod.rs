@@ -170,6 +170,7 @@ pub fn page(scenes: usize) -> ReportPage {
                 collisions: 0,
                 executed: true,
                 replanned,
+                safe_stop: false,
             });
             section.description = format!(
                 "Synthetic scene {} <with> characters that need escaping & more.",
