@@ -85,6 +85,22 @@ impl JointHistory {
         self.lock().samples.back().copied()
     }
 
+    /// The newest sample, waiting up to `timeout` for a first one (the RTDE client may still be
+    /// starting when frames already arrive: a bag played as fast as possible); `None` when
+    /// none came, or RTDE was lost.
+    pub fn wait_latest(&self, timeout: std::time::Duration) -> Option<JointSample> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.latest() {
+                return Some(s);
+            }
+            if self.lost().is_some() || std::time::Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }
+
     /// The joints at `stamp`, linearly interpolated between the samples around it; `None`
     /// when `stamp` is before the oldest sample or more than `max_ahead` seconds after the
     /// newest (no joint state for that time).
@@ -267,6 +283,34 @@ mod tests {
         assert_eq!(h.at(1.2, 0.01), None);
         h.push(sample(3.0, 2.0));
         assert_eq!(h.at(1.05, 0.01), None, "older than keep_s is forgotten");
+    }
+
+    #[test]
+    fn wait_latest_waits_for_a_first_sample_and_not_past_a_loss() {
+        use std::sync::Arc;
+        use std::time::{Duration, Instant};
+        let h = Arc::new(JointHistory::new(1.0));
+        let late = {
+            let h = h.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(Duration::from_millis(50));
+                h.push(sample(1.0, 0.5));
+            })
+        };
+        let s = h
+            .wait_latest(Duration::from_secs(5))
+            .expect("the late sample");
+        assert_eq!(s.q[0], 0.5);
+        late.join().unwrap();
+        // Nothing comes: None after the timeout; lost: None at once.
+        let empty = JointHistory::new(1.0);
+        let t = Instant::now();
+        assert!(empty.wait_latest(Duration::from_millis(30)).is_none());
+        assert!(t.elapsed() >= Duration::from_millis(30));
+        empty.set_lost("gone".into());
+        let t = Instant::now();
+        assert!(empty.wait_latest(Duration::from_secs(5)).is_none());
+        assert!(t.elapsed() < Duration::from_secs(1));
     }
 
     #[test]

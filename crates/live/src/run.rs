@@ -800,9 +800,13 @@ fn executor(
                 reports,
             });
         }
-        let Some(q) = history.latest().map(|s| s.q) else {
+        let wait = config.rtde_stale.max(Duration::from_secs(2));
+        let Some(q) = history.wait_latest(wait).map(|s| s.q) else {
             return Ok(Executed {
-                ending: Ending::GaveUp(GiveUp::RtdeLost("no RTDE sample".into())),
+                ending: Ending::GaveUp(GiveUp::RtdeLost(format!(
+                    "no RTDE sample within {:.1} s",
+                    wait.as_secs_f64()
+                ))),
                 sent,
                 reports,
             });
