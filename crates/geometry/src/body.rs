@@ -10,8 +10,10 @@ use crate::housing::{Link, ur_housings};
 use crate::shape::Shape;
 use crate::{GeometryError, ToolGeometry};
 
-/// Most spheres a body may have (the checker keeps posed spheres on the stack).
-pub const MAX_SPHERES: usize = 512;
+pub mod cover;
+
+/// Most spheres a body may have (the built-in UR10 with a tool has about 900).
+pub const MAX_SPHERES: usize = 1024;
 /// Most links with geometry a body may have (link sets are 64-bit masks).
 pub const MAX_LINKS: usize = 64;
 
@@ -143,6 +145,68 @@ pub fn cover_shape(frame_from_shape: &Pose, shape: &Shape) -> Vec<LocalSphere> {
     local
 }
 
+/// The most the built-in UR sphere models ([`RobotBody::ur`]) reach beyond the housings
+/// they cover, metres (an exact bound: see [`cover`]).
+pub const UR_MODEL_EXCESS: f64 = 0.005;
+
+/// Spheres covering a shape placed at `frame_from_shape` that reach at most `excess` beyond
+/// it: cylinders by [`cover::cover_cylinder`], a sphere by itself; other shapes (and a
+/// cylinder no tight design covers) as [`cover_shape`] does.
+pub fn cover_shape_tight(frame_from_shape: &Pose, shape: &Shape, excess: f64) -> Vec<LocalSphere> {
+    let local = match shape {
+        Shape::Cylinder { radius, height } => cover::cover_cylinder(*radius, *height, excess),
+        _ => None,
+    };
+    match local {
+        Some(mut spheres) => {
+            for s in &mut spheres {
+                s.center = frame_from_shape.transform_point(s.center);
+            }
+            spheres
+        }
+        None => {
+            if matches!(shape, Shape::Cylinder { .. }) {
+                tracing::warn!("no tight sphere cover for {shape:?}: using the coarse one");
+            }
+            cover_shape(frame_from_shape, shape)
+        }
+    }
+}
+
+/// Spheres covering housing `h` of a link whose housings are `own` (in the link's frame),
+/// each reaching at most `excess` beyond their union: [`cover_shape_tight`], or where an end
+/// of a cylinder lies inside another of the link's housings the cheaper
+/// [`cover::cover_cylinder_open`] layout, kept only if every sphere's radius is at most the
+/// depth of its centre inside one of `own` plus `excess` (which bounds its excess exactly).
+fn cover_housing(h: &crate::Housing, own: &[&crate::Housing], excess: f64) -> Vec<LocalSphere> {
+    let Shape::Cylinder { radius, height } = h.shape else {
+        return cover_shape_tight(&h.frame_from_shape, &h.shape, excess);
+    };
+    let inverse: Vec<Pose> = own.iter().map(|o| o.frame_from_shape.inverse()).collect();
+    let depth = |p: DVec3| {
+        own.iter()
+            .zip(&inverse)
+            .map(|(o, inv)| -o.shape.signed_distance(inv.transform_point(p)))
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let mut best: Option<Vec<LocalSphere>> = None;
+    for open in [[true, true], [true, false], [false, true]] {
+        let Some(mut spheres) = cover::cover_cylinder_open(radius, height, excess, open) else {
+            continue;
+        };
+        for s in &mut spheres {
+            s.center = h.frame_from_shape.transform_point(s.center);
+        }
+        let bounded = spheres
+            .iter()
+            .all(|s| s.radius <= depth(s.center) + excess * (1.0 + 1e-6));
+        if bounded && best.as_ref().is_none_or(|b| spheres.len() < b.len()) {
+            best = Some(spheres);
+        }
+    }
+    best.unwrap_or_else(|| cover_shape_tight(&h.frame_from_shape, &h.shape, excess))
+}
+
 /// A sphere containing all of `spheres` (centre of their bounding box).
 pub fn bounding_sphere(spheres: &[LocalSphere]) -> LocalSphere {
     let mut lo = DVec3::splat(f64::INFINITY);
@@ -210,10 +274,10 @@ impl RobotBody {
         let housings = ur_housings(model, tool);
         let mut links: Vec<LinkGeometry> = Vec::new();
         for link in Link::ALL {
-            let spheres: Vec<LocalSphere> = housings
+            let own: Vec<&crate::Housing> = housings.iter().filter(|h| h.link == link).collect();
+            let spheres: Vec<LocalSphere> = own
                 .iter()
-                .filter(|h| h.link == link)
-                .flat_map(|h| cover_shape(&h.frame_from_shape, &h.shape))
+                .flat_map(|h| cover_housing(h, &own, UR_MODEL_EXCESS))
                 .collect();
             if !spheres.is_empty() {
                 links.push(LinkGeometry {

@@ -73,6 +73,7 @@ mod problem;
 pub mod problems;
 mod rrt_connect;
 mod simplify;
+pub mod tight;
 mod time_param;
 mod trajectory;
 mod validity;

@@ -36,6 +36,11 @@ pub enum ProblemSet {
     /// The same with the UR5 + Robotiq 85 URDF (`ur5`, also accepted as `ur5-urdf`).
     #[value(name = "ur5", alias = "ur5-urdf")]
     Ur5Urdf,
+    /// Tight-cell UR3 problems: the seed cell's table and wall plus obstacles 1–3 cm from the
+    /// arm's housings along a path the housings themselves follow free
+    /// (`evade_planner::tight`).
+    #[value(name = "ur3-tight")]
+    Ur3Tight,
 }
 
 /// `evade bench plan`.
@@ -205,6 +210,8 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
                 a.seed,
             )
             .with_context(|| format!("generating the ur5 set from {}", a.urdf))?,
+            ProblemSet::Ur3Tight => evade_planner::tight::ur3_tight(a.count, a.seed)
+                .context("generating the ur3-tight set")?,
         }
     };
     let mut config = PlannerConfig::seeded(a.seed);

@@ -19,7 +19,8 @@ pub enum RobotCommand {
     /// The collision spheres (centre in the base frame, radius, link) at joint angles.
     Spheres(SpheresArgs),
     /// How far each link's sphere model reaches beyond its documented housings (largest and
-    /// mean outward distance of the spheres' outer surface), per UR model.
+    /// mean outward distance of the spheres' outer surface, sampled, and the exact bound
+    /// radius − depth of the centre), per UR model.
     Tightness(TightnessArgs),
 }
 
@@ -62,19 +63,22 @@ fn tightness(a: &TightnessArgs) -> Result<ExitCode> {
             a.points
         );
         println!(
-            "  {:<16}{:>8}{:>10}{:>12}{:>12}",
-            "link", "spheres", "housings", "max mm", "mean mm"
+            "  {:<16}{:>8}{:>10}{:>12}{:>12}{:>12}",
+            "link", "spheres", "housings", "max mm", "mean mm", "bound mm"
         );
         for l in links {
             println!(
-                "  {:<16}{:>8}{:>10}{:>12.1}{:>12.1}",
+                "  {:<16}{:>8}{:>10}{:>12.2}{:>12.2}{:>12.2}",
                 l.link,
                 l.spheres,
                 l.housings,
                 1e3 * l.max_excess_m,
-                1e3 * l.mean_excess_m
+                1e3 * l.mean_excess_m,
+                1e3 * l.bound_m
             );
         }
+        let total: usize = links.iter().map(|l| l.spheres).sum();
+        println!("  {:<16}{:>8}", "all links", total);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -203,3 +203,63 @@ fn self_collision_pairs_follow_the_rules() {
     assert_eq!(c.kind, evade_geometry::ContactKind::Link, "{c}");
     assert!(world.is_free(&[0.0, -1.57, 0.0, -1.57, 0.0, 0.0]));
 }
+
+/// Dense surface samples of every housing of every built-in model (with and without the
+/// seed's tool), rims included, lie inside the spheres of the housing's link — checked in the
+/// link's own frame, so the check holds at every configuration.
+#[test]
+fn spheres_cover_dense_housing_surfaces_of_every_builtin_model() {
+    let tool = ToolGeometry {
+        radius: 0.04,
+        length: 0.155,
+    };
+    for name in ["ur3", "ur3e", "ur5", "ur5e", "ur10", "ur10e", "ur16e"] {
+        let model = RobotModel::builtin(name).unwrap();
+        for tool in [None, Some(&tool)] {
+            let body = RobotBody::ur(&model, tool);
+            let total: usize = body
+                .sphere_model()
+                .links
+                .iter()
+                .map(|l| l.spheres.len())
+                .sum();
+            assert!(
+                total <= evade_geometry::body::MAX_SPHERES,
+                "{name}: {total}"
+            );
+            for h in ur_housings(&model, tool) {
+                let link = &body.sphere_model().links[body.link_index(h.link.name()).unwrap()];
+                let Shape::Cylinder { radius, height } = h.shape else {
+                    panic!("unexpected housing shape {:?}", h.shape);
+                };
+                let mut points = Vec::new();
+                let around = 64;
+                for k in 0..around {
+                    let a = std::f64::consts::TAU * (k as f64 + 0.37) / around as f64;
+                    let (s, c) = a.sin_cos();
+                    for i in 0..=48 {
+                        let z = -height / 2.0 + height * i as f64 / 48.0;
+                        points.push(DVec3::new(radius * c, radius * s, z));
+                    }
+                    for i in 0..=16 {
+                        let rho = radius * i as f64 / 16.0;
+                        for z in [-height / 2.0, height / 2.0] {
+                            points.push(DVec3::new(rho * c, rho * s, z));
+                        }
+                    }
+                }
+                for p in points {
+                    let p = h.frame_from_shape.transform_point(p);
+                    assert!(
+                        link.spheres
+                            .iter()
+                            .any(|s| (p - s.center).length() <= s.radius),
+                        "{name}: point {p} of {:?} {:?} not covered",
+                        h.link,
+                        h.part
+                    );
+                }
+            }
+        }
+    }
+}

@@ -263,9 +263,13 @@ fn padding_objects_and_allowed_contacts() {
         ContactKind::InvalidJoints
     );
     assert!(!world.motion_free(&q, &[f64::NAN; 6]));
-    // Without the base–table allowance the base touches the table everywhere.
+    // Without the base–table allowance the base touches the table everywhere (raised to the
+    // base's bottom: in the seed cell it is 1 cm below, out of reach of the tight model).
     let mut strict = scene.clone();
     strict.allowed_contacts.clear();
+    if let Some(table) = strict.objects.iter_mut().find(|o| o.name == "table") {
+        table.pose.translation.z += 0.01;
+    }
     let strict = CollisionWorld::new(&strict).unwrap();
     assert_eq!(
         strict.check(&q).unwrap().to_string(),

@@ -1,0 +1,592 @@
+//! The tight-cell UR3 problem set ([`ur3_tight`], `evade bench plan --set ur3-tight`):
+//! obstacles 1–3 cm from the arm's documented housings along a path that a reference check
+//! *with the housings themselves* (not evade's sphere model) finds free.
+//!
+//! Each problem, from its own seed (`seed` and its index):
+//!
+//! 1. The seed cell's table and wall (its two cylinders left out; it has no pedestal), the
+//!    seed robot (UR3 with the seed's cylindrical gripper, 4 × 15.5 cm).
+//! 2. Start and goal: IK solutions of random gripper-down poses 5–30 cm above the table (as
+//!    the tabletop set), free for the housings ([`HousingModel`]: clear of table and wall,
+//!    no housing of one link within the sampling radius of another's on the body's
+//!    self-collision pairs).
+//! 3. A reference path checked densely (joint steps ≤ [`STEP_RAD`]) with the housings: the
+//!    straight segment, or for every second problem (and whenever the straight segment is not
+//!    free) a path through one random via configuration, whose straight start–goal segment a
+//!    *blocker* obstacle then closes (it intersects the housings there, and keeps ≥ 1 cm from
+//!    the via path).
+//! 4. Two to four *near* obstacles (boxes, cylinders, 3–10 cm): each is put 1–3 cm outward from
+//!    a random point of a housing's surface at a random configuration of the path, and kept
+//!    only if its clearance to the housings over the whole reference path is 1–3 cm.
+//!
+//! Clearances are measured on the housings' surfaces sampled every [`SAMPLE_SPACING`] m with
+//! exact point–obstacle distances: a sampled distance `d` means a true distance in
+//! `[d − SAMPLE_SPACING, d]`, and the generator keeps `d − SAMPLE_SPACING ≥ 1 cm` and
+//! `d ≤ 3 cm` (and `d > SAMPLE_SPACING` for the table and wall).
+//! The reference is the generator's own check, not a search: what is kept is solvable for the
+//! housings by construction (up to the dense steps).
+
+use std::f64::consts::PI;
+
+use evade_geometry::housing::Link;
+use evade_geometry::{Housing, Object, RobotBody, RobotSpec, Scene, Shape, ur_housings};
+use evade_kinematics::{Arm, Joints, Pose};
+use glam::{DMat3, DVec3};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+use crate::PlanError;
+use crate::problems::Problem;
+
+/// Spacing of the housing surface samples, metres (also the bound on the sampling error).
+pub const SAMPLE_SPACING: f64 = 0.003;
+/// Largest joint step of the dense reference check, radians.
+pub const STEP_RAD: f64 = 0.004;
+/// Clearance band of the near obstacles to the housings along the reference path, metres.
+pub const NEAR_BAND: [f64; 2] = [0.01, 0.03];
+
+/// A surface sample of a housing: point and outward normal, in the housing's shape frame.
+#[derive(Clone, Copy, Debug)]
+struct Sample {
+    point: DVec3,
+    normal: DVec3,
+}
+
+/// Surface samples of a cylinder (axis z, centred) at most `spacing` apart.
+fn cylinder_samples(radius: f64, height: f64, spacing: f64) -> Vec<Sample> {
+    let mut out = Vec::new();
+    let rings = (height / spacing).ceil().max(1.0) as usize;
+    let around = ((2.0 * PI * radius / spacing).ceil() as usize).max(6);
+    for i in 0..=rings {
+        let z = -height * 0.5 + height * i as f64 / rings as f64;
+        for k in 0..around {
+            let (s, c) = (2.0 * PI * k as f64 / around as f64).sin_cos();
+            out.push(Sample {
+                point: DVec3::new(radius * c, radius * s, z),
+                normal: DVec3::new(c, s, 0.0),
+            });
+        }
+    }
+    let radial = (radius / spacing).ceil().max(1.0) as usize;
+    for sign in [-1.0, 1.0] {
+        out.push(Sample {
+            point: DVec3::new(0.0, 0.0, sign * height * 0.5),
+            normal: DVec3::Z * sign,
+        });
+        for j in 1..radial {
+            let rho = radius * j as f64 / radial as f64;
+            let n = ((2.0 * PI * rho / spacing).ceil() as usize).max(6);
+            for k in 0..n {
+                let (s, c) = (2.0 * PI * k as f64 / n as f64).sin_cos();
+                out.push(Sample {
+                    point: DVec3::new(rho * c, rho * s, sign * height * 0.5),
+                    normal: DVec3::Z * sign,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// A housing with its surface samples and bounding radius (about its shape origin).
+#[derive(Clone, Debug)]
+struct SampledHousing {
+    housing: Housing,
+    samples: Vec<Sample>,
+    bound: f64,
+    /// Index of the housing's link in the body's sphere model.
+    link: usize,
+}
+
+/// The arm's documented housings ([`ur_housings`]) as a collision model: the reference the
+/// tight set is built against. Distances are measured from surface samples (see the module
+/// documentation).
+#[derive(Clone, Debug)]
+pub struct HousingModel {
+    arm: Arm,
+    base: Pose,
+    housings: Vec<SampledHousing>,
+    /// Housing index pairs on the body's self-collision link pairs.
+    self_pairs: Vec<(usize, usize)>,
+}
+
+impl HousingModel {
+    /// The housings of a UR robot spec (with its tool), sampled every `spacing` metres.
+    pub fn new(robot: &RobotSpec, spacing: f64) -> Result<HousingModel, PlanError> {
+        if robot.urdf.is_some() {
+            return Err(PlanError::InvalidParameter(
+                "the housing model needs a built-in UR robot, not a URDF".into(),
+            ));
+        }
+        let body = RobotBody::ur(&robot.model, robot.tool.as_ref());
+        let housings: Vec<SampledHousing> = ur_housings(&robot.model, robot.tool.as_ref())
+            .into_iter()
+            .map(|h| {
+                let (samples, bound) = match h.shape {
+                    Shape::Cylinder { radius, height } => (
+                        cylinder_samples(radius, height, spacing),
+                        radius.hypot(height * 0.5),
+                    ),
+                    Shape::Sphere { radius } => (Vec::new(), radius),
+                    _ => (Vec::new(), 0.0),
+                };
+                let link = body.link_index(h.link.name()).unwrap_or(usize::MAX);
+                SampledHousing {
+                    housing: h,
+                    samples,
+                    bound,
+                    link,
+                }
+            })
+            .collect();
+        let pairs = &body.sphere_model().self_pairs;
+        let mut self_pairs = Vec::new();
+        for a in 0..housings.len() {
+            for b in a + 1..housings.len() {
+                let (la, lb) = (housings[a].link, housings[b].link);
+                if pairs.contains(&(la, lb)) || pairs.contains(&(lb, la)) {
+                    self_pairs.push((a, b));
+                }
+            }
+        }
+        Ok(HousingModel {
+            arm: Arm::without_tool(robot.model.clone()),
+            base: robot.base_pose,
+            housings,
+            self_pairs,
+        })
+    }
+
+    /// `base_from_shape` of every housing at `q`.
+    fn poses(&self, q: &Joints) -> Vec<Pose> {
+        let frames = self.arm.link_frames(q);
+        self.housings
+            .iter()
+            .map(|h| self.base * h.housing.pose(&frames))
+            .collect()
+    }
+
+    /// The smallest sampled distance from the housings at `poses` to `object` (below
+    /// `stop`: the search stops there), skipping housings of `skip_link`.
+    fn distance_to(&self, poses: &[Pose], object: &Object, skip: &[usize], stop: f64) -> f64 {
+        let inverse = object.pose.inverse();
+        let mut best = f64::INFINITY;
+        for (h, pose) in self.housings.iter().zip(poses) {
+            if skip.contains(&h.link) {
+                continue;
+            }
+            let centre = inverse.transform_point(pose.translation);
+            if object.shape.signed_distance(centre) - h.bound >= best {
+                continue;
+            }
+            for s in &h.samples {
+                let p = inverse.transform_point(pose.transform_point(s.point));
+                let d = object.shape.signed_distance(p);
+                if d < best {
+                    best = d;
+                    if best < stop {
+                        return best;
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Whether two housings on a self-collision pair come within the sampling radius.
+    fn self_collides(&self, poses: &[Pose], spacing: f64) -> bool {
+        self.self_pairs.iter().any(|&(a, b)| {
+            let (ha, hb) = (&self.housings[a], &self.housings[b]);
+            let (pa, pb) = (poses[a], poses[b]);
+            if (pa.translation - pb.translation).length() > ha.bound + hb.bound + spacing {
+                return false;
+            }
+            let inv = pb.inverse();
+            ha.samples.iter().any(|s| {
+                hb.housing
+                    .shape
+                    .signed_distance(inv.transform_point(pa.transform_point(s.point)))
+                    <= spacing
+            })
+        })
+    }
+}
+
+/// Dense configurations of a path (joint steps ≤ [`STEP_RAD`]), waypoints included.
+fn densify(path: &[Joints]) -> Vec<Joints> {
+    let mut out = vec![path[0]];
+    for w in path.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let span = (0..6).map(|j| (b[j] - a[j]).abs()).fold(0.0, f64::max);
+        let n = (span / STEP_RAD).ceil().max(1.0) as usize;
+        for k in 1..=n {
+            let t = k as f64 / n as f64;
+            out.push(std::array::from_fn(|j| a[j] + (b[j] - a[j]) * t));
+        }
+    }
+    out
+}
+
+/// One generated problem with what the generator measured.
+#[derive(Clone, Debug)]
+pub struct TightProblem {
+    /// The problem (scene with table, wall and the placed obstacles).
+    pub problem: Problem,
+    /// The reference path (2 or 3 waypoints) the housings follow free.
+    pub reference: Vec<Joints>,
+    /// Each near obstacle's sampled clearance to the housings along the reference path,
+    /// metres (true clearance within [`SAMPLE_SPACING`] below).
+    pub near_clearances: Vec<f64>,
+    /// Whether a blocker closes the straight start–goal segment.
+    pub blocked: bool,
+}
+
+/// A random box or cylinder, `d` outward from `point` along `normal` (base frame).
+fn place_obstacle(rng: &mut StdRng, name: String, point: DVec3, normal: DVec3, d: f64) -> Object {
+    let axis = normal.normalize_or(DVec3::Z);
+    // A frame with z along the normal.
+    let helper = if axis.z.abs() < 0.9 {
+        DVec3::Z
+    } else {
+        DVec3::X
+    };
+    let x = helper.cross(axis).normalize();
+    let y = axis.cross(x);
+    let spin = DMat3::from_axis_angle(axis, rng.random_range(-PI..PI));
+    let frame = spin * DMat3::from_cols(x, y, axis);
+    if rng.random_bool(0.5) {
+        let size = DVec3::new(
+            rng.random_range(0.03..0.10),
+            rng.random_range(0.03..0.10),
+            rng.random_range(0.03..0.10),
+        );
+        Object {
+            name,
+            shape: Shape::Box { size },
+            pose: Pose::new(frame, point + axis * (d + size.z * 0.5)),
+            label: Some("unknown".into()),
+            color: None,
+        }
+    } else {
+        // Cylinder axis across the normal: its side faces the housing.
+        let radius = rng.random_range(0.015..0.05);
+        let height = rng.random_range(0.03..0.10);
+        let u = frame.x_axis;
+        Object {
+            name,
+            shape: Shape::Cylinder { radius, height },
+            pose: Pose::new(
+                DMat3::from_cols(axis, u.cross(axis), u),
+                point + axis * (d + radius),
+            ),
+            label: Some("unknown".into()),
+            color: None,
+        }
+    }
+}
+
+/// The seed cell reduced to its table and wall, with the seed robot.
+fn tight_cell() -> Scene {
+    let mut cell = Scene::seed_cell();
+    cell.objects
+        .retain(|o| o.name == "table" || o.name == "wall");
+    cell.start = None;
+    cell.goal = None;
+    cell
+}
+
+/// A random gripper-down TCP pose 5–30 cm above the seed table, within the UR3's reach.
+fn random_pose(rng: &mut StdRng) -> Pose {
+    loop {
+        let r = rng.random_range(0.18..0.42);
+        let angle = rng.random_range(0.15..(PI - 0.15));
+        let (x, y) = (r * angle.cos(), r * angle.sin());
+        if !(-0.45..=0.45).contains(&x) || !(0.02..=0.72).contains(&y) {
+            continue;
+        }
+        let z = -0.01 + rng.random_range(0.05..0.30);
+        let rotation =
+            DMat3::from_rotation_z(rng.random_range(-PI..PI)) * DMat3::from_rotation_x(PI);
+        return Pose::new(rotation, DVec3::new(x, y, z));
+    }
+}
+
+/// The generator's state for one scene: the housings and the objects so far.
+struct Cell<'a> {
+    model: &'a HousingModel,
+    objects: Vec<Object>,
+    /// Links allowed to touch each object (the base on the table).
+    skip: Vec<Vec<usize>>,
+}
+
+impl Cell<'_> {
+    /// Whether `q` is free for the housings (clear of every object by more than the sampling
+    /// spacing, no self-collision).
+    fn free(&self, q: &Joints) -> bool {
+        let poses = self.model.poses(q);
+        !self.model.self_collides(&poses, SAMPLE_SPACING)
+            && self.objects.iter().zip(&self.skip).all(|(o, skip)| {
+                self.model.distance_to(&poses, o, skip, SAMPLE_SPACING) > SAMPLE_SPACING
+            })
+    }
+
+    /// Whether every dense configuration of `path` is free.
+    fn path_free(&self, path: &[Joints]) -> bool {
+        densify(path).iter().all(|q| self.free(q))
+    }
+}
+
+/// The smallest sampled clearance of `object` to the housings along `dense`.
+fn path_clearance(model: &HousingModel, dense: &[Joints], object: &Object) -> f64 {
+    dense
+        .iter()
+        .map(|q| model.distance_to(&model.poses(q), object, &[], f64::NEG_INFINITY))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Problem `index` of the tight set of `seed`, or `None` when this attempt's draw does not
+/// give one.
+fn attempt(
+    model: &HousingModel,
+    cell: &Scene,
+    base_link: usize,
+    rng: &mut StdRng,
+    via: bool,
+) -> Option<(Vec<Joints>, Vec<Object>, Vec<f64>, bool)> {
+    let arm = Arm::new(cell.robot.model.clone(), cell.robot.tcp);
+    let mut state = Cell {
+        model,
+        objects: cell.objects.clone(),
+        skip: cell
+            .objects
+            .iter()
+            .map(|o| {
+                if o.name == "table" {
+                    vec![base_link]
+                } else {
+                    vec![]
+                }
+            })
+            .collect(),
+    };
+    let free_ik = |rng: &mut StdRng, pose: &Pose, state: &Cell| -> Option<Joints> {
+        let free: Vec<Joints> = arm
+            .ik(pose, &[0.0; 6])
+            .iter()
+            .filter(|s| !s.singular.any())
+            .map(|s| s.joints)
+            .filter(|q| state.free(q))
+            .collect();
+        (!free.is_empty()).then(|| free[rng.random_range(0..free.len())])
+    };
+    let (a, b) = (random_pose(rng), random_pose(rng));
+    if (a.translation - b.translation).length() < 0.15 {
+        return None;
+    }
+    let start = free_ik(rng, &a, &state)?;
+    let goal = free_ik(rng, &b, &state)?;
+    let straight = vec![start, goal];
+    let mut path = straight.clone();
+    let straight_free = state.path_free(&straight);
+    if via || !straight_free {
+        let mut found = None;
+        for _ in 0..20 {
+            let w: Joints =
+                std::array::from_fn(|j| 0.5 * (start[j] + goal[j]) + rng.random_range(-0.8..0.8));
+            let candidate = vec![start, w, goal];
+            if state.free(&w) && state.path_free(&candidate) {
+                found = Some(candidate);
+                break;
+            }
+        }
+        path = found?;
+    }
+    let dense = densify(&path);
+    let mut blocked = false;
+    if path.len() == 3 && straight_free {
+        // A blocker on the straight segment: at a housing point of its middle configuration.
+        let mid = densify(&straight);
+        let q = mid[mid.len() / 2];
+        let poses = model.poses(&q);
+        let mut placed = false;
+        for _ in 0..30 {
+            let h = rng.random_range(0..model.housings.len());
+            let hs = &model.housings[h];
+            if hs.link == base_link || hs.samples.is_empty() {
+                continue;
+            }
+            let s = hs.samples[rng.random_range(0..hs.samples.len())];
+            let normal = poses[h].rotation * s.normal;
+            let point = poses[h].transform_point(s.point);
+            // Overlapping the housing by 1 cm.
+            let o = place_obstacle(rng, "blocker".into(), point, normal, -0.01);
+            if path_clearance(model, &dense, &o) - SAMPLE_SPACING >= NEAR_BAND[0] {
+                state.objects.push(o);
+                state.skip.push(vec![]);
+                placed = true;
+                break;
+            }
+        }
+        if !placed {
+            return None;
+        }
+        blocked = true;
+    }
+    let wanted = rng.random_range(2..=4);
+    let mut clearances = Vec::new();
+    let mut tries = 0;
+    while clearances.len() < wanted && tries < 60 {
+        tries += 1;
+        let q = dense
+            [rng.random_range(dense.len() / 10..(dense.len() * 9 / 10).max(dense.len() / 10 + 1))];
+        let poses = model.poses(&q);
+        let h = rng.random_range(0..model.housings.len());
+        let hs = &model.housings[h];
+        if hs.link == base_link || hs.samples.is_empty() {
+            continue;
+        }
+        let s = hs.samples[rng.random_range(0..hs.samples.len())];
+        let normal = poses[h].rotation * s.normal;
+        let point = poses[h].transform_point(s.point);
+        let d = rng.random_range(NEAR_BAND[0] + SAMPLE_SPACING..NEAR_BAND[1]);
+        let o = place_obstacle(rng, format!("near_{}", clearances.len()), point, normal, d);
+        let c = path_clearance(model, &dense, &o);
+        if c - SAMPLE_SPACING >= NEAR_BAND[0] && c <= NEAR_BAND[1] {
+            state.objects.push(o);
+            state.skip.push(vec![]);
+            clearances.push(c);
+        }
+    }
+    if clearances.len() < wanted {
+        return None;
+    }
+    Some((path, state.objects, clearances, blocked))
+}
+
+/// `count` tight-cell UR3 problems from `seed` (see the module documentation), with what
+/// the generator measured. Deterministic: problem `i` depends on `seed` and `i` only.
+pub fn ur3_tight_detailed(count: usize, seed: u64) -> Result<Vec<TightProblem>, PlanError> {
+    let cell = tight_cell();
+    let model = HousingModel::new(&cell.robot, SAMPLE_SPACING)?;
+    let base_link = model
+        .housings
+        .iter()
+        .find(|h| h.housing.link == Link::Base)
+        .map_or(usize::MAX, |h| h.link);
+    let mut out = Vec::with_capacity(count);
+    for index in 0..count {
+        let mut rng = StdRng::seed_from_u64(
+            seed ^ (0x7167_0000_0000 + index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+        );
+        let via = index % 2 == 1;
+        let mut made = None;
+        for _ in 0..200 {
+            if let Some(m) = attempt(&model, &cell, base_link, &mut rng, via) {
+                made = Some(m);
+                break;
+            }
+        }
+        let Some((path, objects, near_clearances, blocked)) = made else {
+            return Err(PlanError::InvalidParameter(format!(
+                "tight set: no problem {index} in 200 draws (seed {seed})"
+            )));
+        };
+        let (start, goal) = (path[0], path[path.len() - 1]);
+        out.push(TightProblem {
+            problem: Problem {
+                name: format!("ur3-tight-{index:03}"),
+                set: "ur3-tight".to_string(),
+                scene: Scene {
+                    objects,
+                    start: Some(start),
+                    goal: Some(goal),
+                    ..cell.clone()
+                },
+                start,
+                goal,
+                other_goals: Vec::new(),
+            },
+            reference: path,
+            near_clearances,
+            blocked,
+        });
+    }
+    Ok(out)
+}
+
+/// `count` tight-cell UR3 problems from `seed` ([`ur3_tight_detailed`] without the
+/// generator's measurements).
+pub fn ur3_tight(count: usize, seed: u64) -> Result<Vec<Problem>, PlanError> {
+    Ok(ur3_tight_detailed(count, seed)?
+        .into_iter()
+        .map(|t| t.problem)
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cylinder_samples_lie_on_the_surface_and_are_dense() {
+        let (r, h) = (0.03, 0.1);
+        let samples = cylinder_samples(r, h, 0.003);
+        for s in &samples {
+            let d = evade_geometry::Shape::Cylinder {
+                radius: r,
+                height: h,
+            }
+            .signed_distance(s.point);
+            assert!(d.abs() < 1e-12, "{:?}", s.point);
+            assert!((s.normal.length() - 1.0).abs() < 1e-12);
+        }
+        // Every surface point has a sample within the spacing.
+        let mut rng = StdRng::seed_from_u64(3);
+        for _ in 0..500 {
+            let a = rng.random_range(0.0..2.0 * PI);
+            let p = if rng.random_bool(0.5) {
+                DVec3::new(
+                    r * a.cos(),
+                    r * a.sin(),
+                    rng.random_range(-h / 2.0..h / 2.0),
+                )
+            } else {
+                let rho = r * rng.random_range(0.0f64..1.0).sqrt();
+                DVec3::new(rho * a.cos(), rho * a.sin(), h / 2.0)
+            };
+            let nearest = samples
+                .iter()
+                .map(|s| (s.point - p).length())
+                .fold(f64::INFINITY, f64::min);
+            assert!(nearest <= 0.003, "{p}: {nearest}");
+        }
+    }
+
+    #[test]
+    fn generation_is_deterministic_and_keeps_its_bands() {
+        let a = ur3_tight_detailed(2, 7).unwrap();
+        let b = ur3_tight_detailed(2, 7).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.reference, y.reference);
+            assert_eq!(x.problem.scene.objects, y.problem.scene.objects);
+            assert!(x.near_clearances.len() >= 2);
+            for c in &x.near_clearances {
+                assert!(
+                    *c - SAMPLE_SPACING >= NEAR_BAND[0] && *c <= NEAR_BAND[1],
+                    "{c}"
+                );
+            }
+        }
+        // The second problem goes through a via point and its straight segment is blocked
+        // for the housings.
+        assert_eq!(a[1].reference.len(), 3);
+        assert!(a[1].blocked);
+        let cell = Cell {
+            model: &HousingModel::new(&a[1].problem.scene.robot, SAMPLE_SPACING).unwrap(),
+            objects: a[1].problem.scene.objects.clone(),
+            skip: a[1].problem.scene.objects.iter().map(|_| vec![0]).collect(),
+        };
+        assert!(!cell.path_free(&[a[1].problem.start, a[1].problem.goal]));
+        assert!(cell.path_free(&a[1].reference));
+    }
+}
