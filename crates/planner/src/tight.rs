@@ -7,9 +7,9 @@
 //! 1. The seed cell's table and wall (its two cylinders left out; it has no pedestal), the
 //!    seed robot (UR3 with the seed's cylindrical gripper, 4 × 15.5 cm).
 //! 2. Start and goal: IK solutions of random gripper-down poses 5–30 cm above the table (as
-//!    the tabletop set), free for the housings ([`HousingModel`]: clear of table and wall,
-//!    no housing of one link within the sampling radius of another's on the body's
-//!    self-collision pairs).
+//!    the tabletop set), free for the housings ([`HousingModel`]: clear of table and wall;
+//!    self-collision is judged by the tight sphere model's self pairs, within 5 mm of the
+//!    housings, not by the housings themselves).
 //! 3. A reference path checked densely (joint steps ≤ [`STEP_RAD`]) with the housings: the
 //!    straight segment, or for every second problem (and whenever the straight segment is not
 //!    free) a path through one random via configuration, whose straight start–goal segment a
@@ -29,7 +29,9 @@
 use std::f64::consts::PI;
 
 use evade_geometry::housing::Link;
-use evade_geometry::{Housing, Object, RobotBody, RobotSpec, Scene, Shape, ur_housings};
+use evade_geometry::{
+    CollisionWorld, Housing, Object, RobotBody, RobotSpec, Scene, Shape, ur_housings,
+};
 use evade_kinematics::{Arm, Joints, Pose};
 use glam::{DMat3, DVec3};
 use rand::rngs::StdRng;
@@ -40,6 +42,8 @@ use crate::problems::Problem;
 
 /// Spacing of the housing surface samples, metres (also the bound on the sampling error).
 pub const SAMPLE_SPACING: f64 = 0.003;
+/// Spacing of the coarse samples that bound the distance before the fine ones are read.
+const COARSE_SPACING: f64 = 0.012;
 /// Largest joint step of the dense reference check, radians.
 pub const STEP_RAD: f64 = 0.004;
 /// Clearance band of the near obstacles to the housings along the reference path, metres.
@@ -93,6 +97,8 @@ fn cylinder_samples(radius: f64, height: f64, spacing: f64) -> Vec<Sample> {
 struct SampledHousing {
     housing: Housing,
     samples: Vec<Sample>,
+    /// Samples at most [`COARSE_SPACING`] apart: a lower bound before the fine ones.
+    coarse: Vec<Sample>,
     bound: f64,
     /// Index of the housing's link in the body's sphere model.
     link: usize,
@@ -104,10 +110,11 @@ struct SampledHousing {
 #[derive(Clone, Debug)]
 pub struct HousingModel {
     arm: Arm,
+    spacing: f64,
     base: Pose,
     housings: Vec<SampledHousing>,
-    /// Housing index pairs on the body's self-collision link pairs.
-    self_pairs: Vec<(usize, usize)>,
+    /// The body's sphere model without objects: its self-collision pairs.
+    self_world: CollisionWorld,
 }
 
 impl HousingModel {
@@ -122,38 +129,31 @@ impl HousingModel {
         let housings: Vec<SampledHousing> = ur_housings(&robot.model, robot.tool.as_ref())
             .into_iter()
             .map(|h| {
-                let (samples, bound) = match h.shape {
+                let (samples, coarse, bound) = match h.shape {
                     Shape::Cylinder { radius, height } => (
                         cylinder_samples(radius, height, spacing),
+                        cylinder_samples(radius, height, COARSE_SPACING.max(spacing)),
                         radius.hypot(height * 0.5),
                     ),
-                    Shape::Sphere { radius } => (Vec::new(), radius),
-                    _ => (Vec::new(), 0.0),
+                    _ => (Vec::new(), Vec::new(), 0.0),
                 };
                 let link = body.link_index(h.link.name()).unwrap_or(usize::MAX);
                 SampledHousing {
                     housing: h,
                     samples,
+                    coarse,
                     bound,
                     link,
                 }
             })
             .collect();
-        let pairs = &body.sphere_model().self_pairs;
-        let mut self_pairs = Vec::new();
-        for a in 0..housings.len() {
-            for b in a + 1..housings.len() {
-                let (la, lb) = (housings[a].link, housings[b].link);
-                if pairs.contains(&(la, lb)) || pairs.contains(&(lb, la)) {
-                    self_pairs.push((a, b));
-                }
-            }
-        }
+        let self_world = CollisionWorld::from_body(body, &[], &[])?;
         Ok(HousingModel {
             arm: Arm::without_tool(robot.model.clone()),
+            spacing,
             base: robot.base_pose,
             housings,
-            self_pairs,
+            self_world,
         })
     }
 
@@ -166,17 +166,37 @@ impl HousingModel {
             .collect()
     }
 
-    /// The smallest sampled distance from the housings at `poses` to `object` (below
-    /// `stop`: the search stops there), skipping housings of `skip_link`.
-    fn distance_to(&self, poses: &[Pose], object: &Object, skip: &[usize], stop: f64) -> f64 {
+    /// The smallest sampled distance from the housings at `poses` to `object`, skipping
+    /// housings of the links in `skip`: exact below `cap` (at least `cap` otherwise); the
+    /// search stops at the first distance below `stop`.
+    fn distance_to(
+        &self,
+        poses: &[Pose],
+        object: &Object,
+        skip: &[usize],
+        stop: f64,
+        cap: f64,
+    ) -> f64 {
         let inverse = object.pose.inverse();
-        let mut best = f64::INFINITY;
+        let mut best = cap;
         for (h, pose) in self.housings.iter().zip(poses) {
             if skip.contains(&h.link) {
                 continue;
             }
             let centre = inverse.transform_point(pose.translation);
             if object.shape.signed_distance(centre) - h.bound >= best {
+                continue;
+            }
+            let coarse = h
+                .coarse
+                .iter()
+                .map(|s| {
+                    object
+                        .shape
+                        .signed_distance(inverse.transform_point(pose.transform_point(s.point)))
+                })
+                .fold(f64::INFINITY, f64::min);
+            if coarse - COARSE_SPACING.max(self.spacing) >= best {
                 continue;
             }
             for s in &h.samples {
@@ -193,22 +213,11 @@ impl HousingModel {
         best
     }
 
-    /// Whether two housings on a self-collision pair come within the sampling radius.
-    fn self_collides(&self, poses: &[Pose], spacing: f64) -> bool {
-        self.self_pairs.iter().any(|&(a, b)| {
-            let (ha, hb) = (&self.housings[a], &self.housings[b]);
-            let (pa, pb) = (poses[a], poses[b]);
-            if (pa.translation - pb.translation).length() > ha.bound + hb.bound + spacing {
-                return false;
-            }
-            let inv = pb.inverse();
-            ha.samples.iter().any(|s| {
-                hb.housing
-                    .shape
-                    .signed_distance(inv.transform_point(pa.transform_point(s.point)))
-                    <= spacing
-            })
-        })
+    /// Whether the arm collides with itself at `q`: the self-collision pairs of the tight
+    /// sphere model (within 5 mm of the housings; the housings' own pairwise distances are not
+    /// sampled).
+    fn self_collides(&self, q: &Joints) -> bool {
+        !self.self_world.is_free(q)
     }
 }
 
@@ -237,7 +246,8 @@ pub struct TightProblem {
     /// Each near obstacle's sampled clearance to the housings along the reference path,
     /// metres (true clearance within [`SAMPLE_SPACING`] below).
     pub near_clearances: Vec<f64>,
-    /// Whether a blocker closes the straight start–goal segment.
+    /// Whether the straight start–goal segment is closed for the housings (by the cell, or
+    /// by a blocker put there), so that the reference path goes through a via point.
     pub blocked: bool,
 }
 
@@ -323,11 +333,15 @@ impl Cell<'_> {
     /// Whether `q` is free for the housings (clear of every object by more than the sampling
     /// spacing, no self-collision).
     fn free(&self, q: &Joints) -> bool {
+        if self.model.self_collides(q) {
+            return false;
+        }
         let poses = self.model.poses(q);
-        !self.model.self_collides(&poses, SAMPLE_SPACING)
-            && self.objects.iter().zip(&self.skip).all(|(o, skip)| {
-                self.model.distance_to(&poses, o, skip, SAMPLE_SPACING) > SAMPLE_SPACING
-            })
+        self.objects.iter().zip(&self.skip).all(|(o, skip)| {
+            self.model
+                .distance_to(&poses, o, skip, SAMPLE_SPACING, 2.0 * SAMPLE_SPACING)
+                > SAMPLE_SPACING
+        })
     }
 
     /// Whether every dense configuration of `path` is free.
@@ -336,12 +350,23 @@ impl Cell<'_> {
     }
 }
 
-/// The smallest sampled clearance of `object` to the housings along `dense`.
-fn path_clearance(model: &HousingModel, dense: &[Joints], object: &Object) -> f64 {
-    dense
-        .iter()
-        .map(|q| model.distance_to(&model.poses(q), object, &[], f64::NEG_INFINITY))
-        .fold(f64::INFINITY, f64::min)
+/// The smallest sampled clearance of `object` to the housings along `dense` (exact below
+/// `cap`; the search stops below `stop`).
+fn path_clearance(
+    model: &HousingModel,
+    dense: &[Joints],
+    object: &Object,
+    stop: f64,
+    cap: f64,
+) -> f64 {
+    let mut best = cap;
+    for q in dense {
+        best = best.min(model.distance_to(&model.poses(q), object, &[], stop, best));
+        if best < stop {
+            break;
+        }
+    }
+    best
 }
 
 /// Problem `index` of the tight set of `seed`, or `None` when this attempt's draw does not
@@ -402,7 +427,8 @@ fn attempt(
         path = found?;
     }
     let dense = densify(&path);
-    let mut blocked = false;
+    // With a via point the straight segment is closed: by the cell, or by a blocker.
+    let blocked = path.len() == 3;
     if path.len() == 3 && straight_free {
         // A blocker on the straight segment: at a housing point of its middle configuration.
         let mid = densify(&straight);
@@ -420,7 +446,8 @@ fn attempt(
             let point = poses[h].transform_point(s.point);
             // Overlapping the housing by 1 cm.
             let o = place_obstacle(rng, "blocker".into(), point, normal, -0.01);
-            if path_clearance(model, &dense, &o) - SAMPLE_SPACING >= NEAR_BAND[0] {
+            let stop = NEAR_BAND[0] + SAMPLE_SPACING;
+            if path_clearance(model, &dense, &o, stop, stop) >= stop {
                 state.objects.push(o);
                 state.skip.push(vec![]);
                 placed = true;
@@ -430,7 +457,6 @@ fn attempt(
         if !placed {
             return None;
         }
-        blocked = true;
     }
     let wanted = rng.random_range(2..=4);
     let mut clearances = Vec::new();
@@ -450,7 +476,8 @@ fn attempt(
         let point = poses[h].transform_point(s.point);
         let d = rng.random_range(NEAR_BAND[0] + SAMPLE_SPACING..NEAR_BAND[1]);
         let o = place_obstacle(rng, format!("near_{}", clearances.len()), point, normal, d);
-        let c = path_clearance(model, &dense, &o);
+        let lower = NEAR_BAND[0] + SAMPLE_SPACING;
+        let c = path_clearance(model, &dense, &o, lower, 2.0 * NEAR_BAND[1]);
         if c - SAMPLE_SPACING >= NEAR_BAND[0] && c <= NEAR_BAND[1] {
             state.objects.push(o);
             state.skip.push(vec![]);
