@@ -1,6 +1,12 @@
 //! [`RobotBody`]: a robot as a kinematic chain of six revolute joints plus a
 //! [`SphereModel`] — the representation the checker, the planner and perception's
 //! self-filter share, whether the robot is a built-in UR model or a URDF.
+//!
+//! A built-in UR body's spheres are generated from its housings ([`crate::ur_housings`]) by
+//! [`cover`]: every point of every housing lies in a sphere of its link, and no sphere reaches
+//! more than [`UR_MODEL_EXCESS`] (5 mm) beyond the link's housings (UR3 about 450 spheres with
+//! the seed's tool, UR10 about 900). URDF bodies keep their own spheres, and their cylinders
+//! and boxes get the coarse [`cover_shape`].
 
 use evade_kinematics::{Arm, Joints, Pose, RobotModel, rotation_from_rotvec};
 use glam::DVec3;
@@ -267,8 +273,9 @@ pub(crate) struct LinkGeometry {
 }
 
 impl RobotBody {
-    /// The built-in body of a UR model: its housings ([`ur_housings`]) covered by spheres,
-    /// the tool (if any) on `tool0`. Self-collision: links not adjacent in the chain
+    /// The built-in body of a UR model: its housings ([`ur_housings`]) covered by spheres
+    /// reaching at most [`UR_MODEL_EXCESS`] beyond them ([`cover`]), the tool (if any) on
+    /// `tool0`. Self-collision: links not adjacent in the chain
     /// `base_link … wrist_3_link, tool0` and not overlapping at the zero configuration.
     pub fn ur(model: &RobotModel, tool: Option<&ToolGeometry>) -> RobotBody {
         let housings = ur_housings(model, tool);

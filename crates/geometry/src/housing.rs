@@ -1,5 +1,6 @@
 //! The link housings of a UR arm as primitives attached to its DH frames: what the camera
-//! renders and what the [`crate::SphereModel`] must enclose.
+//! renders and what the [`crate::SphereModel`] must enclose (the built-in one does, reaching
+//! at most 5 mm beyond them: [`crate::body::cover`]).
 //!
 //! Layout (standard DH frames of `evade_kinematics::Arm::link_frames`; `s` is the offset
 //! along the parallel joint axes z1 = z2 = z3, which the DH frames 1–3 do not show):

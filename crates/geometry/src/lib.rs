@@ -13,9 +13,11 @@
 //!   ([`ur_housings`]), with the dimensions used for each model documented there. The camera
 //!   renders exactly these.
 //! - [`RobotBody`]: a robot as a kinematic chain plus a [`SphereModel`] — per link a set of
-//!   spheres that conservatively encloses the housings (a test samples housing surfaces to show
-//!   it) and one bounding sphere per link — and its self-collision pairs. Built from a UR model
-//!   ([`RobotBody::ur`]) or from a URDF + SRDF ([`RobotBody::from_urdf`]).
+//!   spheres that encloses the housings (a test samples housing surfaces densely to show it)
+//!   and one bounding sphere per link — and its self-collision pairs. Built from a UR model
+//!   ([`RobotBody::ur`]: spheres generated from the housing cylinders by [`body::cover`],
+//!   reaching at most [`body::UR_MODEL_EXCESS`] = 5 mm beyond them, an exact bound) or from a
+//!   URDF + SRDF ([`RobotBody::from_urdf`]).
 //! - [`CollisionWorld`]: the fast checker. [`CollisionWorld::is_free`] (structure-of-arrays
 //!   sphere data, per-link bounding-sphere early exit, no allocation), [`CollisionWorld::check`]
 //!   (which pair touches), [`CollisionWorld::clearance`], [`CollisionWorld::nearest`]
@@ -26,7 +28,7 @@
 //!   tiny steps) to check the fast checker and every planned path.
 //! - [`moveit`]: MoveIt `PlanningScene` YAML to scene objects and allowed contacts.
 //! - [`tightness`]: how far a UR sphere model reaches beyond the housings it encloses, per
-//!   link (`evade robot tightness`).
+//!   link, sampled and as the exact bound (`evade robot tightness`).
 //!
 //! ```
 //! use evade_geometry::{CollisionWorld, Scene};

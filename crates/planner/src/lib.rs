@@ -23,7 +23,8 @@
 //!   at a fixed rate (500 Hz by default) that follows the path exactly.
 //! - [`plan`]: the pipeline (goal set from a joint vector or a TCP pose, joint unwrapping,
 //!   planning, simplification, statistics); [`problems`]: the seeded benchmark problem sets
-//!   behind `evade bench plan`; [`moveit`]: MoveIt `MotionPlanRequest` YAML.
+//!   behind `evade bench plan`, with [`tight`]'s tight-cell UR3 set (obstacles 1–3 cm from
+//!   the housings); [`moveit`]: MoveIt `MotionPlanRequest` YAML.
 //!
 //! ```
 //! use evade_planner::{JointSpace, MotionValidator, PlannerConfig, StateValidityChecker, Goal, plan};

@@ -359,11 +359,20 @@ fn path_clearance(
     stop: f64,
     cap: f64,
 ) -> f64 {
+    // Every 8th configuration first: most rejected obstacles are found there.
     let mut best = cap;
-    for q in dense {
-        best = best.min(model.distance_to(&model.poses(q), object, &[], stop, best));
-        if best < stop {
-            break;
+    for pass in [8, 1] {
+        for (i, q) in dense.iter().enumerate() {
+            if pass == 1 && i % 8 == 0 {
+                continue;
+            }
+            if i % pass != 0 {
+                continue;
+            }
+            best = best.min(model.distance_to(&model.poses(q), object, &[], stop, best));
+            if best < stop {
+                return best;
+            }
         }
     }
     best
@@ -477,7 +486,7 @@ fn attempt(
         let d = rng.random_range(NEAR_BAND[0] + SAMPLE_SPACING..NEAR_BAND[1]);
         let o = place_obstacle(rng, format!("near_{}", clearances.len()), point, normal, d);
         let lower = NEAR_BAND[0] + SAMPLE_SPACING;
-        let c = path_clearance(model, &dense, &o, lower, 2.0 * NEAR_BAND[1]);
+        let c = path_clearance(model, &dense, &o, lower, NEAR_BAND[1] + 1e-9);
         if c - SAMPLE_SPACING >= NEAR_BAND[0] && c <= NEAR_BAND[1] {
             state.objects.push(o);
             state.skip.push(vec![]);
