@@ -213,6 +213,38 @@ fn cover_housing(h: &crate::Housing, own: &[&crate::Housing], excess: f64) -> Ve
     best.unwrap_or_else(|| cover_shape_tight(&h.frame_from_shape, &h.shape, excess))
 }
 
+/// `spheres` in a spatially coherent order: split at the median along the longest side of
+/// their centres' bounding box, recursively, halves in turn. The checker bounds runs of
+/// consecutive spheres of a link with one sphere each (its middle level of the hierarchy), so
+/// neighbours in this order should be neighbours in space.
+fn spatial_order(mut spheres: Vec<LocalSphere>) -> Vec<LocalSphere> {
+    fn split(s: &mut [LocalSphere]) {
+        if s.len() <= 2 {
+            return;
+        }
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for x in s.iter() {
+            lo = lo.min(x.center);
+            hi = hi.max(x.center);
+        }
+        let ext = hi - lo;
+        let axis = if ext.x >= ext.y && ext.x >= ext.z {
+            0
+        } else if ext.y >= ext.z {
+            1
+        } else {
+            2
+        };
+        s.sort_by(|a, b| a.center[axis].total_cmp(&b.center[axis]));
+        let mid = s.len() / 2;
+        let (a, b) = s.split_at_mut(mid);
+        split(a);
+        split(b);
+    }
+    split(&mut spheres);
+    spheres
+}
+
 /// A sphere containing all of `spheres` (centre of their bounding box).
 pub fn bounding_sphere(spheres: &[LocalSphere]) -> LocalSphere {
     let mut lo = DVec3::splat(f64::INFINITY);
@@ -290,7 +322,7 @@ impl RobotBody {
                 links.push(LinkGeometry {
                     name: link.name().to_string(),
                     frame: link.frame(),
-                    spheres,
+                    spheres: spatial_order(spheres),
                 });
             }
         }

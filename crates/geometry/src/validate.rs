@@ -2,7 +2,9 @@
 //! check the fast checker and every planned path. It poses the sphere model through the
 //! kinematics crate's own DH chain (for UR bodies), measures the exact signed distance of
 //! every sphere to every object with [`crate::Object::signed_distance`], tests every
-//! self-collision pair, and walks each segment in tiny joint steps. Slow and simple; not
+//! self-collision pair, and walks each segment in tiny joint steps. The one shortcut: a link
+//! whose posed spheres' enclosing ball (centroid, largest reach, computed here from the posed
+//! spheres) is clear of an object or of the other link's ball is not tested sphere by sphere. Slow and simple; not
 //! certified between its samples (that is the fast checker's job) — with small steps it is
 //! the reference the fast checker must never contradict.
 
@@ -88,20 +90,56 @@ impl DenseValidator {
             });
         }
         let spheres = self.posed(q);
-        for s in &spheres {
-            for (o, &allowed) in self.scene.objects.iter().zip(&self.allowed[s.link]) {
-                if !allowed && o.signed_distance(s.center) - s.radius <= 0.0 {
-                    return Some(Contact {
-                        link: self.body.link_name(s.link).to_string(),
-                        other: o.name.clone(),
-                        kind: ContactKind::Object,
-                    });
+        // Per link: its spheres (posed in link order) and a ball holding them all, from the
+        // posed spheres themselves — a pair of balls apart cannot hold touching spheres.
+        let links = self.body.sphere_model().links.len();
+        let mut range = vec![(usize::MAX, 0usize); links];
+        for (i, s) in spheres.iter().enumerate() {
+            let r = &mut range[s.link];
+            r.0 = r.0.min(i);
+            r.1 = r.1.max(i + 1);
+        }
+        let ball: Vec<(glam::DVec3, f64)> = range
+            .iter()
+            .map(|&(a, b)| {
+                if a >= b {
+                    return (glam::DVec3::ZERO, f64::NEG_INFINITY);
+                }
+                let group = &spheres[a..b];
+                let c = group.iter().map(|s| s.center).sum::<glam::DVec3>() / group.len() as f64;
+                let r = group
+                    .iter()
+                    .map(|s| s.center.distance(c) + s.radius)
+                    .fold(0.0, f64::max);
+                (c, r)
+            })
+            .collect();
+        let of = |l: usize| {
+            let (a, b) = range[l];
+            if a < b { &spheres[a..b] } else { &spheres[0..0] }
+        };
+        for l in 0..links {
+            for (o, &allowed) in self.scene.objects.iter().zip(&self.allowed[l]) {
+                if allowed || o.signed_distance(ball[l].0) - ball[l].1 > 0.0 {
+                    continue;
+                }
+                for s in of(l) {
+                    if o.signed_distance(s.center) - s.radius <= 0.0 {
+                        return Some(Contact {
+                            link: self.body.link_name(s.link).to_string(),
+                            other: o.name.clone(),
+                            kind: ContactKind::Object,
+                        });
+                    }
                 }
             }
         }
         for &(a, b) in &self.pairs {
-            for sa in spheres.iter().filter(|s| s.link == a) {
-                for sb in spheres.iter().filter(|s| s.link == b) {
+            if ball[a].0.distance(ball[b].0) - ball[a].1 - ball[b].1 > 0.0 {
+                continue;
+            }
+            for sa in of(a) {
+                for sb in of(b) {
                     if sa.center.distance(sb.center) - sa.radius - sb.radius <= 0.0 {
                         return Some(Contact {
                             link: self.body.link_name(a).to_string(),
