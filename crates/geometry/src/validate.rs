@@ -116,11 +116,15 @@ impl DenseValidator {
             .collect();
         let of = |l: usize| {
             let (a, b) = range[l];
-            if a < b { &spheres[a..b] } else { &spheres[0..0] }
+            if a < b {
+                &spheres[a..b]
+            } else {
+                &spheres[0..0]
+            }
         };
-        for l in 0..links {
+        for (l, &(centre, reach)) in ball.iter().enumerate() {
             for (o, &allowed) in self.scene.objects.iter().zip(&self.allowed[l]) {
-                if allowed || o.signed_distance(ball[l].0) - ball[l].1 > 0.0 {
+                if allowed || o.signed_distance(centre) - reach > 0.0 {
                     continue;
                 }
                 for s in of(l) {

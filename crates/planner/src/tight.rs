@@ -378,15 +378,18 @@ fn path_clearance(
     best
 }
 
-/// Problem `index` of the tight set of `seed`, or `None` when this attempt's draw does not
-/// give one.
+/// One draw's reference path, objects, near clearances and whether the straight segment is
+/// closed.
+type Draw = (Vec<Joints>, Vec<Object>, Vec<f64>, bool);
+
+/// One draw of a tight problem, or `None` when it does not give one.
 fn attempt(
     model: &HousingModel,
     cell: &Scene,
     base_link: usize,
     rng: &mut StdRng,
     via: bool,
-) -> Option<(Vec<Joints>, Vec<Object>, Vec<f64>, bool)> {
+) -> Option<Draw> {
     let arm = Arm::new(cell.robot.model.clone(), cell.robot.tcp);
     let mut state = Cell {
         model,

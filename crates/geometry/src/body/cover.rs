@@ -268,9 +268,8 @@ pub fn cover_cylinder_open(
     excess: f64,
     open: [bool; 2],
 ) -> Option<Vec<LocalSphere>> {
-    if !(radius > 0.0 && height > 0.0 && excess > 0.0)
-        || !(radius.is_finite() && height.is_finite() && excess.is_finite())
-    {
+    let usable = |v: f64| v.is_finite() && v > 0.0;
+    if !(usable(radius) && usable(height) && usable(excess)) {
         return None;
     }
     let key = (
