@@ -304,25 +304,71 @@ pub(crate) struct LinkGeometry {
     pub spheres: Vec<LocalSphere>,
 }
 
+/// Which sphere cover of the UR housings a built-in body uses.
+///
+/// Both cover the housings, so a path valid for either is safe for the arm. They trade
+/// tightness for checking cost (UR3, seed gripper): [`CollisionModel::Fast`] has 41 spheres
+/// reaching 20–50 mm beyond the housings; [`CollisionModel::Tight`] about 500 reaching at
+/// most [`UR_MODEL_EXCESS`] (5 mm) beyond them, which opens narrow passages the real arm can
+/// take (obstacles 1–3 cm from its path) at 4–15× the checking cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CollisionModel {
+    /// Few large spheres per housing ([`cover_shape`]); the default.
+    #[default]
+    Fast,
+    /// Many small spheres within 5 mm of the housings ([`cover`]).
+    Tight,
+}
+
+impl CollisionModel {
+    /// Parses `fast` or `tight`.
+    pub fn parse(s: &str) -> Option<CollisionModel> {
+        match s {
+            "fast" => Some(CollisionModel::Fast),
+            "tight" => Some(CollisionModel::Tight),
+            _ => None,
+        }
+    }
+}
+
 impl RobotBody {
-    /// The built-in body of a UR model: its housings ([`ur_housings`]) covered by spheres
-    /// reaching at most [`UR_MODEL_EXCESS`] beyond them ([`cover`]), the tool (if any) on
-    /// `tool0`. Self-collision: links not adjacent in the chain
-    /// `base_link … wrist_3_link, tool0` and not overlapping at the zero configuration.
+    /// The built-in body of a UR model with the default [`CollisionModel::Fast`] cover (see
+    /// [`RobotBody::ur_with`]).
     pub fn ur(model: &RobotModel, tool: Option<&ToolGeometry>) -> RobotBody {
+        RobotBody::ur_with(model, tool, CollisionModel::Fast)
+    }
+
+    /// The built-in body of a UR model: its housings ([`ur_housings`]) covered by spheres
+    /// as `cover` says (for [`CollisionModel::Tight`], reaching at most [`UR_MODEL_EXCESS`]
+    /// beyond them, [`cover`]), the tool (if any) on `tool0`. Self-collision: links not
+    /// adjacent in the chain `base_link … wrist_3_link, tool0` and not overlapping at the
+    /// zero configuration.
+    pub fn ur_with(
+        model: &RobotModel,
+        tool: Option<&ToolGeometry>,
+        cover: CollisionModel,
+    ) -> RobotBody {
         let housings = ur_housings(model, tool);
         let mut links: Vec<LinkGeometry> = Vec::new();
         for link in Link::ALL {
             let own: Vec<&crate::Housing> = housings.iter().filter(|h| h.link == link).collect();
-            let spheres: Vec<LocalSphere> = own
-                .iter()
-                .flat_map(|h| cover_housing(h, &own, UR_MODEL_EXCESS))
-                .collect();
+            let spheres: Vec<LocalSphere> = match cover {
+                CollisionModel::Fast => own
+                    .iter()
+                    .flat_map(|h| cover_shape(&h.frame_from_shape, &h.shape))
+                    .collect(),
+                CollisionModel::Tight => spatial_order(
+                    own.iter()
+                        .flat_map(|h| cover_housing(h, &own, UR_MODEL_EXCESS))
+                        .collect(),
+                ),
+            };
             if !spheres.is_empty() {
                 links.push(LinkGeometry {
                     name: link.name().to_string(),
                     frame: link.frame(),
-                    spheres: spatial_order(spheres),
+                    spheres,
                 });
             }
         }

@@ -116,7 +116,7 @@ pub mod urdf;
 pub mod validate;
 pub mod world;
 
-pub use body::{LocalSphere, PosedSphere, RobotBody, SphereLink, SphereModel};
+pub use body::{CollisionModel, LocalSphere, PosedSphere, RobotBody, SphereLink, SphereModel};
 pub use housing::{Housing, HousingDims, Link, Part, ur_housings};
 pub use scene::{
     PoseSpec, RobotSpec, Scene, ToolGeometry, UrdfSource, fuzz_scene_json, fuzz_scene_toml,

@@ -15,6 +15,7 @@
 //! base_pose = { position = [0, 0, 0], rpy = [0, 0, 0] }   # world_from_base
 //! tcp = { position = [0, 0, 0.155] }           # flange_from_tcp
 //! tool = { radius = 0.04, length = 0.155 }     # cylinder along the flange z axis
+//! collision = "tight"                          # sphere cover: "fast" (default) or "tight"
 //!
 //! [[objects]]
 //! name = "table"
@@ -41,7 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::robots::BuiltinRobot;
 use crate::shape::{Object, Shape};
-use crate::{GeometryError, RobotBody};
+use crate::{CollisionModel, GeometryError, RobotBody};
 
 /// A cylindrical tool on the flange: radius and length along the flange z axis.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -144,6 +145,8 @@ pub struct RobotSpec {
     pub tcp: Pose,
     /// A cylindrical tool on the flange (built-in UR bodies only; a URDF carries its tool).
     pub tool: Option<ToolGeometry>,
+    /// Which sphere cover of the housings a built-in body uses (a URDF brings its own).
+    pub collision: CollisionModel,
 }
 
 impl RobotSpec {
@@ -155,13 +158,18 @@ impl RobotSpec {
             base_pose: Pose::IDENTITY,
             tcp: Pose::IDENTITY,
             tool: None,
+            collision: CollisionModel::Fast,
         }
     }
 
     /// The collision body: UR housings spherised, or the URDF (+ SRDF) robot.
     pub fn body(&self) -> Result<RobotBody, GeometryError> {
         match &self.urdf {
-            None => Ok(RobotBody::ur(&self.model, self.tool.as_ref())),
+            None => Ok(RobotBody::ur_with(
+                &self.model,
+                self.tool.as_ref(),
+                self.collision,
+            )),
             Some(src) => {
                 if self.tool.is_some() {
                     return Err(GeometryError::Robot {
@@ -313,6 +321,8 @@ struct RobotFile {
     tcp: Option<PoseSpec>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     tool: Option<ToolGeometry>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    collision: Option<CollisionModel>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -489,6 +499,7 @@ impl SceneFile {
                 base_pose,
                 tcp,
                 tool: robot.tool,
+                collision: robot.collision.unwrap_or_default(),
             },
             objects,
             allowed_contacts: self.allowed_contacts,
@@ -557,6 +568,7 @@ impl Scene {
                     radius: 0.04,
                     length: 0.155,
                 }),
+                collision: CollisionModel::Fast,
             },
             objects: vec![
                 Object {
@@ -659,6 +671,8 @@ impl Scene {
                 base_pose: pose_opt(&self.robot.base_pose),
                 tcp: pose_opt(&self.robot.tcp),
                 tool: self.robot.tool,
+                collision: (self.robot.collision != CollisionModel::Fast)
+                    .then_some(self.robot.collision),
             },
             objects: self
                 .objects

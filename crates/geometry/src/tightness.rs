@@ -56,14 +56,15 @@ pub fn fibonacci_sphere(n: usize) -> Vec<DVec3> {
         .collect()
 }
 
-/// The excess of the built-in sphere model of `model` (with `tool`) over its housings, per
-/// link with geometry, sampling `points_per_sphere` points on each sphere.
+/// The excess of the built-in sphere model `cover` of `model` (with `tool`) over its
+/// housings, per link with geometry, sampling `points_per_sphere` points on each sphere.
 pub fn sphere_excess(
     model: &RobotModel,
     tool: Option<&ToolGeometry>,
+    cover: crate::CollisionModel,
     points_per_sphere: usize,
 ) -> Vec<LinkExcess> {
-    let body = RobotBody::ur(model, tool);
+    let body = RobotBody::ur_with(model, tool, cover);
     let housings = ur_housings(model, tool);
     let lattice = fibonacci_sphere(points_per_sphere.max(1));
     let mut out = Vec::new();
@@ -161,7 +162,7 @@ mod tests {
         for name in ["ur3", "ur3e", "ur5", "ur5e", "ur10", "ur10e", "ur16e"] {
             let model = RobotModel::builtin(name).unwrap();
             for tool in [None, Some(&tool)] {
-                let report = sphere_excess(&model, tool, 200);
+                let report = sphere_excess(&model, tool, crate::CollisionModel::Tight, 200);
                 assert_eq!(report.len(), 7 + usize::from(tool.is_some()), "{name}");
                 for l in &report {
                     assert!(l.samples > 0 && l.housings > 0, "{name}: {l:?}");

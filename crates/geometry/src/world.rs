@@ -1026,7 +1026,10 @@ impl CollisionWorld {
                 }
                 for s in self.start[l]..self.start[l + 1] {
                     let d = prim.distance(pose(l, s), self.sr[s] + self.padding, best);
-                    if d < best {
+                    // A point or voxel set that finds nothing nearer than `best` returns about
+                    // `best` (its limit plus the radius, less the radius), which can round a
+                    // hair below it: only a real improvement names a new pair.
+                    if d < best - 1e-12 {
                         best = d;
                         which = Some((l, Hit::Object(oi)));
                     }

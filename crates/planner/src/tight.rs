@@ -125,7 +125,11 @@ impl HousingModel {
                 "the housing model needs a built-in UR robot, not a URDF".into(),
             ));
         }
-        let body = RobotBody::ur(&robot.model, robot.tool.as_ref());
+        let body = RobotBody::ur_with(
+            &robot.model,
+            robot.tool.as_ref(),
+            evade_geometry::CollisionModel::Tight,
+        );
         let housings: Vec<SampledHousing> = ur_housings(&robot.model, robot.tool.as_ref())
             .into_iter()
             .map(|h| {
@@ -302,6 +306,8 @@ fn tight_cell() -> Scene {
         .retain(|o| o.name == "table" || o.name == "wall");
     cell.start = None;
     cell.goal = None;
+    // Obstacles 1–3 cm from the housings: the set is for the tight cover.
+    cell.robot.collision = evade_geometry::CollisionModel::Tight;
     cell
 }
 

@@ -33,6 +33,10 @@ pub struct TightnessArgs {
     /// Points sampled on each sphere's surface.
     #[arg(long, default_value_t = 400)]
     points: usize,
+    /// Which sphere cover: `tight` (≤ 5 mm beyond the housings) or `fast` (the default
+    /// collision model of scenes: fewer, larger spheres).
+    #[arg(long, default_value = "tight")]
+    collision: String,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -42,11 +46,13 @@ fn tightness(a: &TightnessArgs) -> Result<ExitCode> {
     if a.points < 20 {
         bail!("--points {} must be at least 20", a.points);
     }
+    let cover = evade_geometry::CollisionModel::parse(&a.collision)
+        .with_context(|| format!("--collision {}: expected fast or tight", a.collision))?;
     let mut all = Vec::new();
     for name in a.robot.split(',').map(str::trim).filter(|n| !n.is_empty()) {
         let model =
             RobotModel::from_name_or_file(name).with_context(|| format!("--robot {name}"))?;
-        let links = evade_geometry::tightness::sphere_excess(&model, None, a.points);
+        let links = evade_geometry::tightness::sphere_excess(&model, None, cover, a.points);
         all.push((model.name.clone(), links));
     }
     if a.json {

@@ -215,8 +215,13 @@ fn spheres_cover_dense_housing_surfaces_of_every_builtin_model() {
     };
     for name in ["ur3", "ur3e", "ur5", "ur5e", "ur10", "ur10e", "ur16e"] {
         let model = RobotModel::builtin(name).unwrap();
-        for tool in [None, Some(&tool)] {
-            let body = RobotBody::ur(&model, tool);
+        for (tool, cover) in [None, Some(&tool)].into_iter().flat_map(|t| {
+            [
+                (t, evade_geometry::CollisionModel::Fast),
+                (t, evade_geometry::CollisionModel::Tight),
+            ]
+        }) {
+            let body = RobotBody::ur_with(&model, tool, cover);
             let total: usize = body
                 .sphere_model()
                 .links
