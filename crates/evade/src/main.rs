@@ -3,6 +3,9 @@
 
 mod cmd;
 mod pipeline;
+mod recording;
+#[cfg(feature = "rerun")]
+mod rerun;
 
 use std::process::ExitCode;
 

@@ -285,9 +285,12 @@ fn demo_records_one_bag_per_scene() {
             .any(|k| k == "goal_reached" || k == "gave_up" || k == "failed"),
         "{k5:?}"
     );
+    // Two bags and nothing else of theirs (no temporaries; built with rerun, its recordings
+    // lie beside them: crates/evade/tests/rerun_cli.rs).
     let names: Vec<String> = std::fs::read_dir(&bags)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.ends_with(".rrd"))
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
     let _ = std::fs::remove_dir_all(&dir);

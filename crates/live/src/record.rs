@@ -115,10 +115,32 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
-/// The loop's end of a recording: cheap to clone, never blocks (see the module doc).
+/// The loop's end of a recording: cheap to clone, never blocks (see the module doc). One
+/// observer may feed several recordings ([`Observer::tee`]): each has its own queue, bounds
+/// and drop counts, and gets its own copy of what is sent.
 #[derive(Clone)]
 pub struct Observer {
+    sinks: Arc<[Arc<Inner>]>,
+}
+
+/// The consumer's end of an [`Observer::queue`]: what a sink of one's own (another file
+/// format, a viewer) reads, on its own thread, as the MCAP [`Recorder`] does.
+pub struct Observations {
     inner: Arc<Inner>,
+}
+
+impl std::fmt::Debug for Observations {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Observations").finish_non_exhaustive()
+    }
+}
+
+impl Observations {
+    /// The next observation, waiting for one; `None` once the observer is closed
+    /// ([`Observer::close`]) and the queue drained.
+    pub fn next(&self) -> Option<Observation> {
+        self.inner.next()
+    }
 }
 
 impl std::fmt::Debug for Observer {
@@ -129,34 +151,30 @@ impl std::fmt::Debug for Observer {
     }
 }
 
-impl Observer {
-    fn new(frame_capacity: usize, capacity: usize) -> Observer {
-        Observer {
-            inner: Arc::new(Inner {
-                queue: Mutex::new(Queue::default()),
-                ready: Condvar::new(),
-                frame_capacity: frame_capacity.max(1),
-                capacity: capacity.max(2),
-                dropped_frames: AtomicU64::new(0),
-                dropped_other: AtomicU64::new(0),
-            }),
+impl Inner {
+    fn new(frame_capacity: usize, capacity: usize) -> Inner {
+        Inner {
+            queue: Mutex::new(Queue::default()),
+            ready: Condvar::new(),
+            frame_capacity: frame_capacity.max(1),
+            capacity: capacity.max(2),
+            dropped_frames: AtomicU64::new(0),
+            dropped_other: AtomicU64::new(0),
         }
     }
 
-    /// Queues an observation for the writer; drops it (and counts it) when the queue is full
-    /// or the recording is closed. Never waits for the writer.
-    pub fn send(&self, observation: Observation) {
+    fn send(&self, observation: Observation) {
         let frame = observation.is_frame();
-        let mut q = lock(&self.inner.queue);
+        let mut q = lock(&self.queue);
         let full = q.closed
-            || q.items.len() >= self.inner.capacity
-            || (frame && q.frames >= self.inner.frame_capacity);
+            || q.items.len() >= self.capacity
+            || (frame && q.frames >= self.frame_capacity);
         if full {
             drop(q);
             let counter = if frame {
-                &self.inner.dropped_frames
+                &self.dropped_frames
             } else {
-                &self.inner.dropped_other
+                &self.dropped_other
             };
             counter.fetch_add(1, Ordering::Relaxed);
             return;
@@ -164,7 +182,66 @@ impl Observer {
         q.frames += usize::from(frame);
         q.items.push_back(observation);
         drop(q);
-        self.inner.ready.notify_one();
+        self.ready.notify_one();
+    }
+
+    fn close(&self) {
+        lock(&self.queue).closed = true;
+        self.ready.notify_all();
+    }
+
+    /// The next observation, waiting; `None` once closed and drained.
+    fn next(&self) -> Option<Observation> {
+        let mut q = lock(&self.queue);
+        loop {
+            if let Some(o) = q.items.pop_front() {
+                q.frames -= usize::from(o.is_frame());
+                return Some(o);
+            }
+            if q.closed {
+                return None;
+            }
+            q = self.ready.wait(q).unwrap_or_else(PoisonError::into_inner);
+        }
+    }
+}
+
+impl Observer {
+    /// A queue of at most `frame_capacity` frames and `capacity` observations in all: the
+    /// observer to give the loop, and the end a sink reads ([`Observations::next`]). Close
+    /// the observer ([`Observer::close`]) when the run is over; the reader then drains the
+    /// queue and gets `None`.
+    pub fn queue(frame_capacity: usize, capacity: usize) -> (Observer, Observations) {
+        let inner = Arc::new(Inner::new(frame_capacity, capacity));
+        (
+            Observer {
+                sinks: Arc::new([Arc::clone(&inner)]),
+            },
+            Observations { inner },
+        )
+    }
+
+    /// One observer feeding every queue of `observers` (each gets its own copy; a full
+    /// queue drops and counts for itself alone). `None` when `observers` is empty.
+    pub fn tee(observers: &[&Observer]) -> Option<Observer> {
+        let sinks: Vec<Arc<Inner>> = observers
+            .iter()
+            .flat_map(|o| o.sinks.iter().cloned())
+            .collect();
+        (!sinks.is_empty()).then(|| Observer {
+            sinks: sinks.into(),
+        })
+    }
+
+    /// Queues an observation for the writer; drops it (and counts it) when the queue is full
+    /// or the recording is closed. Never waits for the writer.
+    pub fn send(&self, observation: Observation) {
+        if let Some((last, rest)) = self.sinks.split_last() {
+            for sink in rest {
+                sink.send(observation.clone());
+            }
+            last.send(observation);
+        }
     }
 
     /// Records that the run failed at `t` (loop clock) with `message` (for errors of the run
@@ -176,35 +253,22 @@ impl Observer {
         });
     }
 
-    /// Observations dropped so far because the writer was behind: (frames, others).
+    /// Observations dropped so far because the writer was behind: (frames, others), summed
+    /// over the queues this observer feeds.
     pub fn dropped(&self) -> (u64, u64) {
-        (
-            self.inner.dropped_frames.load(Ordering::Relaxed),
-            self.inner.dropped_other.load(Ordering::Relaxed),
-        )
+        self.sinks.iter().fold((0, 0), |(f, o), s| {
+            (
+                f + s.dropped_frames.load(Ordering::Relaxed),
+                o + s.dropped_other.load(Ordering::Relaxed),
+            )
+        })
     }
 
-    fn close(&self) {
-        lock(&self.inner.queue).closed = true;
-        self.inner.ready.notify_all();
-    }
-
-    /// The next observation, waiting; `None` once closed and drained.
-    fn next(&self) -> Option<Observation> {
-        let mut q = lock(&self.inner.queue);
-        loop {
-            if let Some(o) = q.items.pop_front() {
-                q.frames -= usize::from(o.is_frame());
-                return Some(o);
-            }
-            if q.closed {
-                return None;
-            }
-            q = self
-                .inner
-                .ready
-                .wait(q)
-                .unwrap_or_else(PoisonError::into_inner);
+    /// Closes every queue this observer feeds: later observations are dropped (and counted),
+    /// the readers drain what is queued and then get `None`.
+    pub fn close(&self) {
+        for sink in self.sinks.iter() {
+            sink.close();
         }
     }
 }
@@ -276,8 +340,7 @@ impl Recorder {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0.0, |d| d.as_secs_f64());
         let epoch = unix_now - clock.now();
-        let observer = Observer::new(options.frame_capacity, options.capacity);
-        let rx = observer.clone();
+        let (observer, rx) = Observer::queue(options.frame_capacity, options.capacity);
         let out = path.to_path_buf();
         let thread = std::thread::Builder::new()
             .name("live-record".into())
@@ -390,7 +453,7 @@ fn run_event(kind: &EventKind, stopped_before: bool) -> RunEvent {
 /// The writer thread: observations → bag, until closed; then the bag is finished.
 fn write_loop(
     mut bag: BagRecorder,
-    rx: &Observer,
+    rx: &Observations,
     epoch: f64,
     path: PathBuf,
 ) -> Result<RecordStats, BagError> {
@@ -548,29 +611,49 @@ mod tests {
     /// A full queue drops and counts instead of waiting; the order of what is kept holds.
     #[test]
     fn a_full_queue_drops_and_counts() {
-        let obs = Observer::new(1, 3);
+        let (obs, rx) = Observer::queue(1, 3);
         obs.send(frame());
         obs.send(frame()); // a second frame: over the frame capacity
         obs.send(event(1.0));
         obs.send(event(2.0));
         obs.send(event(3.0)); // over the capacity
         assert_eq!(obs.dropped(), (1, 1));
-        assert!(matches!(obs.next(), Some(Observation::Frame { .. })));
+        assert!(matches!(rx.next(), Some(Observation::Frame { .. })));
         obs.send(frame()); // room again
         assert_eq!(obs.dropped(), (1, 1));
         assert!(matches!(
-            obs.next(),
+            rx.next(),
             Some(Observation::Event(Event { t: 1.0, .. }))
         ));
         assert!(matches!(
-            obs.next(),
+            rx.next(),
             Some(Observation::Event(Event { t: 2.0, .. }))
         ));
-        assert!(matches!(obs.next(), Some(Observation::Frame { .. })));
+        assert!(matches!(rx.next(), Some(Observation::Frame { .. })));
         obs.close();
-        assert!(obs.next().is_none());
+        assert!(rx.next().is_none());
         obs.send(event(4.0));
         assert_eq!(obs.dropped(), (1, 2), "a closed recording drops");
+    }
+
+    /// A tee gives every queue its own copy; a full queue drops for itself alone, and
+    /// closing the tee closes them all.
+    #[test]
+    fn a_tee_feeds_each_queue_and_each_drops_alone() {
+        let (small, small_rx) = Observer::queue(1, 2);
+        let (large, large_rx) = Observer::queue(4, 8);
+        assert!(Observer::tee(&[]).is_none());
+        let tee = Observer::tee(&[&small, &large]).expect("two queues");
+        tee.send(frame());
+        tee.send(frame()); // over the small queue's frame capacity only
+        tee.send(event(1.0));
+        assert_eq!(small.dropped(), (1, 0));
+        assert_eq!(large.dropped(), (0, 0));
+        assert_eq!(tee.dropped(), (1, 0), "the tee sums its queues");
+        tee.close();
+        let drain = |rx: &Observations| std::iter::from_fn(|| rx.next()).count();
+        assert_eq!(drain(&small_rx), 2);
+        assert_eq!(drain(&large_rx), 3);
     }
 
     /// A stop is a `stop` with its frame; a path sent after it is a `replan`.

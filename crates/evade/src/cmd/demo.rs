@@ -13,9 +13,11 @@
 //! `--record DIR` writes one ROS 2 bag per scene, `DIR/sceneN.mcap`: scene 5's is the live
 //! loop's recording (every frame, joint states, obstacles per frame, paths, events; see
 //! `evade_live::record`); scenes 1–4 hold their one perceived frame, its obstacles, the paths
-//! sent and how the scene ended (scene 4's watcher frames are not recorded).
+//! sent and how the scene ended (scene 4's watcher frames are not recorded). Built with the
+//! feature `rerun`, the same goes to a rerun recording beside each bag, `DIR/sceneN.rrd`, and
+//! `--spawn`/`--connect ADDR` stream every scene to a rerun viewer (`crate::rerun`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -67,9 +69,17 @@ pub struct DemoArgs {
     #[arg(long, value_delimiter = ',')]
     pub scenes: Option<Vec<String>>,
     /// Record each scene as a ROS 2 bag, DIR/sceneN.mcap (created if missing; its parent
-    /// must exist).
+    /// must exist), and, built with `--features rerun`, as a rerun recording DIR/sceneN.rrd.
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
+    /// Stream every scene to a rerun viewer started now (`rerun` on PATH: `pip install
+    /// rerun-sdk`); built with `--features rerun`.
+    #[arg(long)]
+    pub spawn: bool,
+    /// Stream every scene to the rerun viewer at `HOST:PORT` on this machine; built with
+    /// `--features rerun`.
+    #[arg(long, value_name = "ADDR")]
+    pub connect: Option<String>,
 }
 
 /// Everything one scene produced.
@@ -87,6 +97,9 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
         ..MotionConfig::default()
     };
     motion.validate()?;
+    let viewer = crate::recording::Targets::default()
+        .with_viewer(args.spawn, args.connect.as_deref())?
+        .viewer;
     if let Some(dir) = &args.record {
         if dir.exists() && !dir.is_dir() {
             bail!("--record {}: not a directory", dir.display());
@@ -163,7 +176,14 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             _ => Dynamic::Static,
         };
         let mut live_latency = Vec::new();
-        let record = args.record.as_ref().map(|d| d.join(format!("{name}.mcap")));
+        let record = crate::recording::Targets {
+            viewer: viewer.clone(),
+            ..match &args.record {
+                Some(dir) => crate::recording::Targets::in_dir(dir, name),
+                None => crate::recording::Targets::default(),
+            }
+        };
+        let record = (!record.is_empty()).then_some(record);
         let result = run_scene(
             name,
             description,
@@ -174,7 +194,7 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             &motion,
             args.seed,
             &mut live_latency,
-            record.as_deref(),
+            record.as_ref(),
         );
         if !live_latency.is_empty() {
             println!(
@@ -395,7 +415,7 @@ fn run_scene(
     motion: &MotionConfig,
     seed: u64,
     live_latency: &mut Vec<String>,
-    record: Option<&Path>,
+    record: Option<&crate::recording::Targets>,
 ) -> Result<SceneOutcome> {
     let start = truth.start.ok_or_else(|| anyhow!("scene has no start"))?;
     let goal = truth.goal.ok_or_else(|| anyhow!("scene has no goal"))?;
@@ -564,21 +584,22 @@ fn run_scene(
             &mut notes,
             &mut figures,
             live_latency,
-            record,
+            record.map(|r| (name, r)),
         )?
     };
-    if let Some(path) = record
+    if let Some(targets) = record
         && dynamic != Dynamic::MovingForearm
     {
-        record_one_shot(
-            path,
+        let lines = record_one_shot(
+            (name, targets),
+            (&arm, &body),
             &frame,
             &q_now,
             &perceived,
             (&planned.trajectory, &planned.plan.path.waypoints),
             &exec,
         )?;
-        notes.push(format!("recorded: {}", path.display()));
+        notes.extend(lines);
     }
     let collisions = sim.handle.controller().collisions();
     if let Some(e) = &exec.error {
@@ -848,7 +869,7 @@ fn live_execute(
     notes: &mut Vec<String>,
     figures: &mut Vec<Figure>,
     live_latency: &mut Vec<String>,
-    record: Option<&Path>,
+    record: Option<(&str, &crate::recording::Targets)>,
 ) -> Result<Executed> {
     let moving = script.iter().any(|s| s.velocity != DVec3::ZERO);
     let clock = evade_live::Clock::start();
@@ -901,14 +922,8 @@ fn live_execute(
         cnn_before_first_plan: segmenter.is_some(),
         ..evade_live::LiveConfig::default()
     };
-    let recorder = record
-        .map(|path| {
-            evade_live::record::Recorder::start(
-                path,
-                clock,
-                evade_live::record::RecordOptions::default(),
-            )
-        })
+    let sinks = record
+        .map(|(name, targets)| crate::recording::Sinks::start(targets, clock, name, arm, body))
         .transpose()?;
     let outcome = evade_live::run_live_observed(
         &mut sim.link,
@@ -916,20 +931,18 @@ fn live_execute(
         &Goal::Joints(first.0.q[first.0.q.len() - 1]),
         &inputs,
         &config,
-        recorder.as_ref().map(|r| r.observer()),
+        sinks.as_ref().and_then(|s| s.observer()),
     );
     drop(source);
-    if let Some(r) = recorder {
+    if let Some(s) = sinks {
         if let Err(e) = &outcome {
-            r.fail(&e.to_string());
+            s.fail(&e.to_string());
         }
-        let stats = r.finish()?;
-        notes.push(format!(
-            "recorded: {} ({} frames, {} dropped)",
-            stats.path.display(),
-            stats.frames,
-            stats.dropped_frames
-        ));
+        let finished = s.finish();
+        if let Some(e) = finished.error() {
+            bail!("recording: {e}");
+        }
+        notes.extend(recorded_notes(&finished));
     }
     let outcome = outcome?;
     let counts = contacts.finish();
@@ -1000,22 +1013,47 @@ fn live_execute(
     Ok(executed)
 }
 
+/// The report's notes on what a scene recorded.
+fn recorded_notes(finished: &crate::recording::Finished) -> Vec<String> {
+    let mut notes = Vec::new();
+    if let Some(Ok(stats)) = &finished.mcap {
+        notes.push(format!(
+            "recorded: {} ({} frames, {} dropped)",
+            stats.path.display(),
+            stats.frames,
+            stats.dropped_frames
+        ));
+    }
+    for v in finished.rerun.iter().flatten() {
+        notes.push(format!(
+            "recorded: {} ({} frames, {} dropped)",
+            v["target"].as_str().unwrap_or("rerun"),
+            v["frames"],
+            v["dropped_frames"]
+        ));
+    }
+    notes
+}
+
 /// `--record` of a scene without the live loop: its one frame (at the capture joints), the
 /// obstacles perceived in it, the path sent (and, on /evade/trajectory only, scene 4's
-/// replanned one) and how it ended.
+/// replanned one) and how it ended. Returns the report's notes on what was written.
 fn record_one_shot(
-    path: &Path,
+    (name, targets): (&str, &crate::recording::Targets),
+    (arm, body): (&Arm, &RobotBody),
     frame: &Frame,
     q: &Joints,
     perceived: &Perceived,
     first: (&evade_planner::Trajectory, &[Joints]),
     exec: &Executed,
-) -> Result<()> {
-    use evade_live::record::{Observation, RecordOptions, Recorder};
+) -> Result<Vec<String>> {
+    use evade_live::record::Observation;
     use evade_live::{Event, EventKind};
     let clock = evade_live::Clock::start();
-    let recorder = Recorder::start(path, clock, RecordOptions::default())?;
-    let obs = recorder.observer();
+    let sinks = crate::recording::Sinks::start(targets, clock, name, arm, body)?;
+    let obs = sinks
+        .observer()
+        .ok_or_else(|| anyhow!("--record: nothing to record to"))?;
     let stamp = clock.now();
     obs.send(Observation::Frame {
         frame: Box::new(evade_camera::TimedFrame {
@@ -1078,8 +1116,11 @@ fn record_one_shot(
         })),
         Some(e) => obs.failed(t, e),
     }
-    recorder.finish()?;
-    Ok(())
+    let finished = sinks.finish();
+    if let Some(e) = finished.error() {
+        bail!("recording: {e}");
+    }
+    Ok(recorded_notes(&finished))
 }
 
 /// The live loop's simulated camera rate in the demo, Hz.

@@ -374,22 +374,38 @@ pub struct RunArgs {
     /// Plan and validate, but send nothing to the robot.
     #[arg(long)]
     pub dry_run: bool,
-    /// Record the run as a ROS 2 bag (MCAP): every frame the loop used (colour, depth, camera
-    /// info, /tf_static), /joint_states, and evade's /evade/obstacles, /evade/trajectory and
-    /// /evade/events. `evade run --frames FILE.mcap` plays it back. The directory must exist.
-    #[arg(long, value_name = "FILE.mcap")]
+    /// Record the run. `FILE.mcap`: a ROS 2 bag (MCAP): every frame the loop used (colour,
+    /// depth, camera info, /tf_static), /joint_states, and evade's /evade/obstacles,
+    /// /evade/trajectory and /evade/events; `evade run --frames FILE.mcap` plays it back.
+    /// `FILE.rrd` (built with `--features rerun`): a rerun recording (`rerun FILE.rrd`). The
+    /// directory must exist.
+    #[arg(long, value_name = "FILE.mcap|FILE.rrd")]
     pub record: Option<PathBuf>,
+    /// Stream the run to a rerun viewer started now (`rerun` on PATH: `pip install
+    /// rerun-sdk`); built with `--features rerun`.
+    #[arg(long)]
+    pub spawn: bool,
+    /// Stream the run to the rerun viewer at `HOST:PORT` on this machine (`rerun` listens on
+    /// 127.0.0.1:9876); built with `--features rerun`.
+    #[arg(long, value_name = "ADDR")]
+    pub connect: Option<String>,
 }
 
 /// Checks a `--record` path before anything starts: a `.mcap` name (what `--frames` reads as
-/// a bag), in an existing, writable directory, not a directory itself, not the input.
+/// a bag) or `.rrd` (a rerun recording), in an existing, writable directory, not a directory
+/// itself, not the input.
 pub fn check_record_path(record: &Path, input: Option<&Path>) -> Result<()> {
     let shown = record.display();
-    if record.extension().and_then(|e| e.to_str()) != Some("mcap") {
-        bail!("--record {shown}: the file name must end in .mcap (what --frames reads as a bag)");
+    if !matches!(
+        record.extension().and_then(|e| e.to_str()),
+        Some("mcap" | "rrd")
+    ) {
+        bail!(
+            "--record {shown}: the file name must end in .mcap (a ROS 2 bag, what --frames reads) or .rrd (a rerun recording)"
+        );
     }
     if record.is_dir() {
-        bail!("--record {shown} is a directory; give a file name ending in .mcap");
+        bail!("--record {shown} is a directory; give a file name ending in .mcap or .rrd");
     }
     let name = record
         .file_name()
@@ -453,12 +469,18 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     }
     config.task.teach |= args.teach;
     config.validate()?;
+    let mut targets =
+        crate::recording::Targets::default().with_viewer(args.spawn, args.connect.as_deref())?;
     if let Some(record) = &args.record {
         if args.dry_run {
             bail!("--record records a live run; --dry-run sends nothing (leave one out)");
         }
         let input = (config.camera.source != "sim").then(|| Path::new(&config.camera.source));
         check_record_path(record, input)?;
+        targets = targets.with_file(record)?;
+    }
+    if targets.viewer.is_some() && args.dry_run {
+        bail!("--spawn/--connect show a live run; --dry-run sends nothing (leave one out)");
     }
 
     let mut cell = evade_camera::scenario::load_scene(&config.cell.scene)
@@ -621,16 +643,16 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         live.margin.constant,
         live.margin.deceleration
     );
-    let recorder = match &args.record {
-        Some(path) => Some(
-            evade_live::record::Recorder::start(
-                path,
-                clock,
-                evade_live::record::RecordOptions::default(),
-            )
-            .map_err(|e| anyhow!("--record: {e}"))?,
-        ),
-        None => None,
+    let sinks = if targets.is_empty() {
+        None
+    } else {
+        Some(crate::recording::Sinks::start(
+            &targets,
+            clock,
+            "evade run",
+            &arm,
+            &body,
+        )?)
     };
     let outcome = evade_live::run_live_observed(
         &mut link,
@@ -638,21 +660,28 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         &goal,
         &inputs,
         &live,
-        recorder.as_ref().map(|r| r.observer()),
+        sinks.as_ref().and_then(|s| s.observer()),
     );
     drop(source);
-    // The bag is completed whatever the run's end (an error is its `failed` event).
-    let recording = recorder.map(|r| {
+    // The recordings are completed whatever the run's end (an error is their `failed` event).
+    let finished = sinks.map(|s| {
         if let Err(e) = &outcome {
-            r.fail(&format!("{e:#}"));
+            s.fail(&format!("{e:#}"));
         }
-        finish_recording(r)
+        s.finish()
+    });
+    let recording = finished.as_ref().and_then(finish_recording);
+    let rerun = finished.as_ref().filter(|f| !f.rerun.is_empty()).map(|f| {
+        f.rerun
+            .iter()
+            .map(|r| r.clone().unwrap_or_else(|e| json!({ "error": e })))
+            .collect::<Vec<_>>()
     });
     let collisions = sim.as_ref().map(|s| s.controller().collisions());
     let outcome = match outcome {
         Ok(o) => o,
         Err(e) => {
-            let summary = json!({ "executed": false, "error": format!("{e:#}"), "collisions": collisions, "recording": recording });
+            let summary = json!({ "executed": false, "error": format!("{e:#}"), "collisions": collisions, "recording": recording, "rerun": rerun });
             println!("{summary}");
             if let Some(s) = sim {
                 s.stop();
@@ -664,12 +693,15 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     if let Some(r) = &recording {
         summary["recording"] = json!(r);
     }
+    if let Some(r) = &rerun {
+        summary["rerun"] = json!(r);
+    }
     print_latency(&outcome);
     println!("{summary}");
     if let Some(s) = sim {
         s.stop();
     }
-    if let Some(e) = recording.as_ref().and_then(|r| r.get("error")) {
+    if let Some(e) = finished.as_ref().and_then(|f| f.error()) {
         bail!(
             "the run ended ({:?}) but its recording failed: {e}",
             outcome.ending
@@ -685,26 +717,19 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     }
 }
 
-/// Completes a recording and says what it wrote (stderr); the summary's `recording` value.
-fn finish_recording(recorder: evade_live::record::Recorder) -> serde_json::Value {
-    match recorder.finish() {
-        Ok(stats) => {
-            eprintln!(
-                "recorded {}: {} frames, {} joint states, {} trajectories, {} events ({} frames dropped, {} not written)",
-                stats.path.display(),
-                stats.frames,
-                stats.joint_states,
-                stats.trajectories,
-                stats.events,
-                stats.dropped_frames,
-                stats.write_errors
-            );
-            json!(stats)
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            json!({ "error": e.to_string() })
-        }
+/// Says what the recordings wrote (stderr); the summary's `recording` value: the bag's, else
+/// the `.rrd` file's.
+fn finish_recording(finished: &crate::recording::Finished) -> Option<serde_json::Value> {
+    for line in finished.lines() {
+        eprintln!("{line}");
+    }
+    match &finished.mcap {
+        Some(Ok(stats)) => Some(json!(stats)),
+        Some(Err(e)) => Some(json!({ "error": e })),
+        None => finished
+            .rerun
+            .first()
+            .map(|r| r.clone().unwrap_or_else(|e| json!({ "error": e }))),
     }
 }
 
