@@ -49,7 +49,10 @@ impl Targets {
                 "--spawn and --connect: give one (--spawn starts a viewer, --connect uses a running one)"
             ),
             #[cfg(feature = "rerun")]
-            (true, None) => self.viewer = Some(None),
+            (true, None) => {
+                crate::rerun::check_spawn()?;
+                self.viewer = Some(None);
+            }
             #[cfg(feature = "rerun")]
             (false, Some(addr)) => self.viewer = Some(Some(crate::rerun::connect_url(addr)?)),
             #[cfg(not(feature = "rerun"))]

@@ -103,6 +103,17 @@ pub fn connect_url(addr: &str) -> Result<String> {
     Ok(format!("rerun+http://{host}:{port}/proxy"))
 }
 
+/// `--spawn` needs the viewer: checked with the flags, before anything starts.
+pub fn check_spawn() -> Result<()> {
+    if !on_path("rerun") {
+        bail!(
+            "--spawn: no `rerun` viewer on PATH; install it with `pip install rerun-sdk=={RERUN_VERSION}` \
+             (or record to a file with --record run.rrd and open it later)"
+        );
+    }
+    Ok(())
+}
+
 /// Whether an executable `name` is on PATH.
 fn on_path(name: &str) -> bool {
     std::env::var_os("PATH").is_some_and(|paths| {
@@ -181,12 +192,7 @@ impl RerunSink {
                 stream
             }
             RerunTarget::Spawn => {
-                if !on_path("rerun") {
-                    bail!(
-                        "--spawn: no `rerun` viewer on PATH; install it with `pip install rerun-sdk=={RERUN_VERSION}` \
-                         (or record to a file with --record run.rrd and open it later)"
-                    );
-                }
+                check_spawn()?;
                 let options = re_sdk::SpawnOptions {
                     wait_for_bind: true,
                     // The viewer's gRPC server, like every server of evade, on loopback only.

@@ -295,3 +295,27 @@ fn demo_records_one_bag_per_scene() {
     assert_eq!(names.len(), 2, "{names:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Built without the feature `rerun`, a `.rrd` recording and the viewer flags are refused
+/// before anything starts, each saying how to build evade with it.
+#[cfg(not(feature = "rerun"))]
+#[test]
+fn rerun_flags_need_the_feature() {
+    let dir = temp("no-rerun");
+    let rrd = dir.join("run.rrd").display().to_string();
+    let cases: Vec<Vec<&str>> = vec![
+        vec!["run", "--robot", "sim", "--record", &rrd],
+        vec!["run", "--robot", "sim", "--spawn"],
+        vec!["run", "--robot", "sim", "--connect", "127.0.0.1:9876"],
+        vec!["demo", "--spawn"],
+        vec!["demo", "--connect", "127.0.0.1:9876"],
+    ];
+    for args in cases {
+        let o = evade().args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        assert!(stderr.contains("--features rerun"), "{args:?}: {stderr}");
+    }
+    assert!(!dir.join("run.rrd").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
