@@ -27,7 +27,7 @@
 //! The file is written to a hidden temporary beside its path and renamed when the recording
 //! finishes, so a file under the asked name is complete.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -574,8 +574,12 @@ impl Logger {
         let valid: Vec<u32> = (0..cloud.points.len() as u32)
             .filter(|&i| cloud.is_valid(i as usize))
             .collect();
-        let voxels =
-            evade_vision::downsample(&cloud.points, Some(&prepared.rgb), Some(&valid), 0.01);
+        let voxels = evade_vision::downsample(
+            &cloud.points,
+            Some(prepared.rgb.as_slice()),
+            Some(valid.as_slice()),
+            0.01,
+        );
         self.rec.log(
             "world/cloud",
             &Points3D::new(voxels.points.iter().map(|p| [p.x, p.y, p.z]))
@@ -712,11 +716,6 @@ impl Logger {
         )?;
         Ok(())
     }
-}
-
-/// Whether `path` names a rerun recording (`.rrd`).
-pub fn is_rrd(path: &Path) -> bool {
-    path.extension().and_then(|e| e.to_str()) == Some("rrd")
 }
 
 #[cfg(test)]

@@ -152,11 +152,17 @@ fn demo_records_a_rerun_recording_per_scene() {
 
     // Scene 3: its one frame, what perception made of it, the path.
     let s3 = read_rrd(&rec.join("scene3.rrd"));
-    assert_eq!(entity(&s3, "/world/camera").rows("Transform3D:translation"), 1);
+    assert_eq!(
+        entity(&s3, "/world/camera").rows("Transform3D:translation"),
+        1
+    );
     let pinhole = entity(&s3, "/world/camera/image");
     assert_eq!(pinhole.rows("Pinhole:image_from_camera"), 1);
     assert_eq!(pinhole.rows("Pinhole:resolution"), 1);
-    assert_eq!(entity(&s3, "/world/camera/image/rgb").rows("Image:buffer"), 1);
+    assert_eq!(
+        entity(&s3, "/world/camera/image/rgb").rows("Image:buffer"),
+        1
+    );
     assert_eq!(
         entity(&s3, "/world/camera/image/depth").rows("DepthImage:buffer"),
         1
@@ -164,7 +170,11 @@ fn demo_records_a_rerun_recording_per_scene() {
     let cloud = entity(&s3, "/world/cloud").instances("Points3D:positions");
     assert!(cloud > 1000, "{cloud} points");
     let cylinders = entity(&s3, "/world/obstacles/cylinders");
-    assert_eq!(cylinders.instances("Cylinders3D:lengths"), 2, "obj1 and obj2");
+    assert_eq!(
+        cylinders.instances("Cylinders3D:lengths"),
+        2,
+        "obj1 and obj2"
+    );
     assert_eq!(cylinders.instances("Cylinders3D:labels"), 2);
     let seen = entity(&s3, "/world/obstacles/voxels/seen").instances("Boxes3D:half_sizes");
     let unseen = entity(&s3, "/world/obstacles/voxels/unseen").instances("Boxes3D:half_sizes");
@@ -202,12 +212,18 @@ fn demo_records_a_rerun_recording_per_scene() {
         "the arm at every frame's joints"
     );
     let worlds = entity(&s5, "/world/obstacles/voxels/unseen").rows("Boxes3D:half_sizes");
-    assert!(worlds >= frames, "the world model after every frame: {worlds}");
+    assert!(
+        worlds >= frames,
+        "the world model after every frame: {worlds}"
+    );
     let actual = entity(&s5, "/joints/actual/elbow_joint").rows("Scalars:scalars");
     assert!(actual > 20, "{actual} RTDE samples logged");
     assert!(entity(&s5, "/world/tcp/actual").rows("LineStrips3D:strips") >= 1);
     let events = &entity(&s5, "/events").texts;
-    assert!(events.first().is_some_and(|e| e.starts_with("plan: ")), "{events:?}");
+    assert!(
+        events.first().is_some_and(|e| e.starts_with("plan: ")),
+        "{events:?}"
+    );
     assert!(
         events.iter().any(|e| e.starts_with("goal reached")
             || e.starts_with("gave up")
