@@ -97,8 +97,12 @@ fn entity<'a>(entities: &'a BTreeMap<String, Entity>, path: &str) -> &'a Entity 
 
 /// `rerun rrd verify`: the pip viewer loads every archetype of the file.
 fn viewer_verifies(path: &Path) {
-    let version = Command::new("rerun").arg("--version").output();
-    let Ok(version) = version.filter(|o| o.status.success()) else {
+    let version = Command::new("rerun")
+        .arg("--version")
+        .output()
+        .ok()
+        .filter(|o| o.status.success());
+    let Some(version) = version else {
         let msg = "no `rerun` on PATH (pip install rerun-sdk==0.36.3)";
         assert!(
             std::env::var("EVADE_REQUIRE_EXTERNAL").as_deref() != Ok("1"),
