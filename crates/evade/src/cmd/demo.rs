@@ -219,7 +219,7 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
         let record = crate::recording::Targets {
             viewer: viewer.clone(),
             ..match &args.record {
-                Some(dir) => crate::recording::Targets::in_dir(dir, name),
+                Some(dir) => crate::recording::Targets::in_dir(dir, &name),
                 None => crate::recording::Targets::default(),
             }
         };
