@@ -9,6 +9,8 @@
 //! loaded machine); `--reference SECONDS` runs a reference search of that many seconds on
 //! each unsolved problem to decide whether it is solvable at all.
 
+mod sweep;
+
 use evade_kinematics::RobotModel;
 use evade_planner::problems::{self, RunOptions, Summary};
 use evade_planner::{PlannerConfig, Termination};
@@ -57,37 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut config = PlannerConfig::seeded(1);
     config.termination = Termination::seconds(2.0, u64::MAX);
-    if let Some(range) = value("--range") {
-        config.rrt.range = range.parse()?;
-    }
-    // Planner and simplifier parameters, for sweeps (defaults: the library's).
-    let float = |name: &str, into: &mut f64| -> Result<(), Box<dyn std::error::Error>> {
-        if let Some(v) = value(name) {
-            *into = v.parse()?;
-        }
-        Ok(())
-    };
-    float("--lazy", &mut config.rrt.resolution)?;
-    float("--narrow-range", &mut config.rrt.narrow_range)?;
-    float("--narrow-res", &mut config.rrt.narrow_resolution)?;
-    if let Some(v) = value("--narrow-after") {
-        config.rrt.narrow_after = v.parse()?;
-    }
-    if let Some(s) = config.simplifier.as_mut() {
-        float("--simp-res", &mut s.resolution)?;
-        if let Some(v) = value("--attempts") {
-            s.shortcut_attempts = v.parse()?;
-        }
-        if let Some(v) = value("--failures") {
-            s.max_failures_in_a_row = v.parse()?;
-        }
-        if let Some(v) = value("--budget") {
-            s.motion_budget = v.parse()?;
-        }
-        if let Some(v) = value("--smooth") {
-            s.smoothing_passes = v.parse()?;
-        }
-    }
+    sweep::apply(&mut config, value)?;
     let options = RunOptions {
         validate,
         repeat,

@@ -8,6 +8,8 @@
 //! prints per set and overall the median / p95 / max of planning + simplification in µs of
 //! CPU time (best of `--repeat` runs per problem) and the mean simplified path length.
 
+mod sweep;
+
 use evade_geometry::{CollisionWorld, RobotSpec, UrdfSource, robots};
 use evade_kinematics::RobotModel;
 use evade_planner::problems::{self, Sampling};
@@ -56,35 +58,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
     let mut base = PlannerConfig::seeded(1);
     base.termination = Termination::seconds(5.0, u64::MAX);
-    // Planner and simplifier parameters, for sweeps (defaults: the library's).
-    let float = |name: &str, into: &mut f64| -> Result<(), Box<dyn std::error::Error>> {
-        if let Some(v) = value(name) {
-            *into = v.parse()?;
-        }
-        Ok(())
-    };
-    float("--range", &mut base.rrt.range)?;
-    float("--lazy", &mut base.rrt.resolution)?;
-    float("--narrow-range", &mut base.rrt.narrow_range)?;
-    float("--narrow-res", &mut base.rrt.narrow_resolution)?;
-    if let Some(v) = value("--narrow-after") {
-        base.rrt.narrow_after = v.parse()?;
-    }
-    if let Some(s) = base.simplifier.as_mut() {
-        float("--simp-res", &mut s.resolution)?;
-        if let Some(v) = value("--attempts") {
-            s.shortcut_attempts = v.parse()?;
-        }
-        if let Some(v) = value("--failures") {
-            s.max_failures_in_a_row = v.parse()?;
-        }
-        if let Some(v) = value("--budget") {
-            s.motion_budget = v.parse()?;
-        }
-        if let Some(v) = value("--smooth") {
-            s.smoothing_passes = v.parse()?;
-        }
-    }
+    sweep::apply(&mut base, value)?;
     let mut by_set: std::collections::BTreeMap<String, (Vec<f64>, f64, usize)> = Default::default();
     let mut unsolved = 0;
     let mut work_by_set: std::collections::BTreeMap<String, [u64; 4]> = Default::default();

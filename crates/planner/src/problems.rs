@@ -139,8 +139,9 @@ fn random_obstacle(
     }
 }
 
-/// A random gripper-down TCP pose above the seed table, within the UR3's reach.
-fn random_pose_above(rng: &mut StdRng, table_top: f64) -> Pose {
+/// A random gripper-down TCP pose 5–30 cm above a table top at `table_top`, within the UR3's
+/// reach.
+pub(crate) fn random_pose_above(rng: &mut StdRng, table_top: f64) -> Pose {
     loop {
         let r = rng.random_range(0.18..0.42);
         let angle = rng.random_range(0.15..(PI - 0.15));
@@ -156,14 +157,20 @@ fn random_pose_above(rng: &mut StdRng, table_top: f64) -> Pose {
     }
 }
 
-/// A collision-free IK solution of `pose`, chosen at random among the free ones.
-fn free_ik(arm: &Arm, world: &CollisionWorld, pose: &Pose, rng: &mut StdRng) -> Option<Joints> {
+/// An IK solution of `pose` that `is_free` accepts (not singular), chosen at random among
+/// those.
+pub(crate) fn free_ik(
+    arm: &Arm,
+    is_free: impl Fn(&Joints) -> bool,
+    pose: &Pose,
+    rng: &mut StdRng,
+) -> Option<Joints> {
     let free: Vec<Joints> = arm
         .ik(pose, &[0.0; 6])
         .iter()
         .filter(|s| !s.singular.any())
         .map(|s| s.joints)
-        .filter(|q| world.is_free(q))
+        .filter(|q| is_free(q))
         .collect();
     if free.is_empty() {
         None
@@ -221,8 +228,8 @@ pub fn tabletop(count: usize, seed: u64) -> Result<Vec<Problem>, PlanError> {
             continue;
         }
         let (Some(start), Some(goal)) = (
-            free_ik(&arm, &world, &start_pose, &mut rng),
-            free_ik(&arm, &world, &goal_pose, &mut rng),
+            free_ik(&arm, |q| world.is_free(q), &start_pose, &mut rng),
+            free_ik(&arm, |q| world.is_free(q), &goal_pose, &mut rng),
         ) else {
             continue;
         };

@@ -38,7 +38,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 use crate::PlanError;
-use crate::problems::Problem;
+use crate::problems::{Problem, free_ik, random_pose_above};
 
 /// Spacing of the housing surface samples, metres (also the bound on the sampling error).
 pub const SAMPLE_SPACING: f64 = 0.003;
@@ -311,22 +311,6 @@ fn tight_cell() -> Scene {
     cell
 }
 
-/// A random gripper-down TCP pose 5–30 cm above the seed table, within the UR3's reach.
-fn random_pose(rng: &mut StdRng) -> Pose {
-    loop {
-        let r = rng.random_range(0.18..0.42);
-        let angle = rng.random_range(0.15..(PI - 0.15));
-        let (x, y) = (r * angle.cos(), r * angle.sin());
-        if !(-0.45..=0.45).contains(&x) || !(0.02..=0.72).contains(&y) {
-            continue;
-        }
-        let z = -0.01 + rng.random_range(0.05..0.30);
-        let rotation =
-            DMat3::from_rotation_z(rng.random_range(-PI..PI)) * DMat3::from_rotation_x(PI);
-        return Pose::new(rotation, DVec3::new(x, y, z));
-    }
-}
-
 /// The generator's state for one scene: the housings and the objects so far.
 struct Cell<'a> {
     model: &'a HousingModel,
@@ -412,22 +396,13 @@ fn attempt(
             })
             .collect(),
     };
-    let free_ik = |rng: &mut StdRng, pose: &Pose, state: &Cell| -> Option<Joints> {
-        let free: Vec<Joints> = arm
-            .ik(pose, &[0.0; 6])
-            .iter()
-            .filter(|s| !s.singular.any())
-            .map(|s| s.joints)
-            .filter(|q| state.free(q))
-            .collect();
-        (!free.is_empty()).then(|| free[rng.random_range(0..free.len())])
-    };
-    let (a, b) = (random_pose(rng), random_pose(rng));
+    // The seed table's top is at z = -0.01.
+    let (a, b) = (random_pose_above(rng, -0.01), random_pose_above(rng, -0.01));
     if (a.translation - b.translation).length() < 0.15 {
         return None;
     }
-    let start = free_ik(rng, &a, &state)?;
-    let goal = free_ik(rng, &b, &state)?;
+    let start = free_ik(&arm, |q| state.free(q), &a, rng)?;
+    let goal = free_ik(&arm, |q| state.free(q), &b, rng)?;
     let straight = vec![start, goal];
     let mut path = straight.clone();
     let straight_free = state.path_free(&straight);
