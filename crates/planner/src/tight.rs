@@ -162,6 +162,27 @@ impl HousingModel {
     }
 
     /// `base_from_shape` of every housing at `q`.
+    /// A random surface sample of a random housing not on link `skip_link`, posed by `poses`
+    /// (this model's [`Self::poses`]): its point and outward normal in the base frame. `None`
+    /// when the drawn housing is on that link or has no samples.
+    fn random_surface_point(
+        &self,
+        poses: &[Pose],
+        skip_link: usize,
+        rng: &mut StdRng,
+    ) -> Option<(DVec3, DVec3)> {
+        let h = rng.random_range(0..self.housings.len());
+        let hs = &self.housings[h];
+        if hs.link == skip_link || hs.samples.is_empty() {
+            return None;
+        }
+        let s = hs.samples[rng.random_range(0..hs.samples.len())];
+        Some((
+            poses[h].transform_point(s.point),
+            poses[h].rotation * s.normal,
+        ))
+    }
+
     fn poses(&self, q: &Joints) -> Vec<Pose> {
         let frames = self.arm.link_frames(q);
         self.housings
@@ -429,14 +450,9 @@ fn attempt(
         let poses = model.poses(&q);
         let mut placed = false;
         for _ in 0..30 {
-            let h = rng.random_range(0..model.housings.len());
-            let hs = &model.housings[h];
-            if hs.link == base_link || hs.samples.is_empty() {
+            let Some((point, normal)) = model.random_surface_point(&poses, base_link, rng) else {
                 continue;
-            }
-            let s = hs.samples[rng.random_range(0..hs.samples.len())];
-            let normal = poses[h].rotation * s.normal;
-            let point = poses[h].transform_point(s.point);
+            };
             // Overlapping the housing by 1 cm.
             let o = place_obstacle(rng, "blocker".into(), point, normal, -0.01);
             let stop = NEAR_BAND[0] + SAMPLE_SPACING;
@@ -459,14 +475,9 @@ fn attempt(
         let q = dense
             [rng.random_range(dense.len() / 10..(dense.len() * 9 / 10).max(dense.len() / 10 + 1))];
         let poses = model.poses(&q);
-        let h = rng.random_range(0..model.housings.len());
-        let hs = &model.housings[h];
-        if hs.link == base_link || hs.samples.is_empty() {
+        let Some((point, normal)) = model.random_surface_point(&poses, base_link, rng) else {
             continue;
-        }
-        let s = hs.samples[rng.random_range(0..hs.samples.len())];
-        let normal = poses[h].rotation * s.normal;
-        let point = poses[h].transform_point(s.point);
+        };
         let d = rng.random_range(NEAR_BAND[0] + SAMPLE_SPACING..NEAR_BAND[1]);
         let o = place_obstacle(rng, format!("near_{}", clearances.len()), point, normal, d);
         let lower = NEAR_BAND[0] + SAMPLE_SPACING;
