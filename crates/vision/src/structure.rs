@@ -149,23 +149,20 @@ impl PreparedBox {
         (t0 > 0.0).then_some(r - t0)
     }
 
-    /// Whether the viewing ray passes through the box itself before it reaches `p` (at range
-    /// `r`): `p` lies behind the box, where a solid box lets nothing be seen.
+    /// Whether the measured point `p` (range `r` from `viewpoint`) is this box by its viewing
+    /// ray: the ray meets the box itself between `r` and `r + tolerance` (`p` at most
+    /// `tolerance` in front of it), or passes through it before reaching `p` (behind it, where
+    /// a solid box lets nothing be seen). One slab test for both.
     #[inline]
-    fn hides(&self, viewpoint: Vec3, p: Vec3, r: f32) -> bool {
-        let o = self.local(viewpoint);
-        let l = self.local(p);
-        matches!(self.slab(o, (l - o) / r), Some((t0, t1)) if t0 > 0.0 && t1 < r)
-    }
-
-    /// Whether the viewing ray meets the box itself between range `r` (where `p` is) and
-    /// `r + tolerance`: `p` is at most `tolerance` in front of the box along its ray.
-    #[inline]
-    fn just_in_front(&self, viewpoint: Vec3, p: Vec3, r: f32, tolerance: f32) -> bool {
+    fn explains_along_ray(&self, viewpoint: Vec3, p: Vec3, r: f32, tolerance: f32) -> bool {
         let o = self.local(viewpoint);
         let l = self.local(p);
         match self.slab(o, (l - o) / r) {
-            Some((t0, t1)) => t1 >= r && t0 <= r + tolerance,
+            Some((t0, t1)) => {
+                let in_front = tolerance > 0.0 && t1 >= r && t0 <= r + tolerance;
+                let behind = t0 > 0.0 && t1 < r;
+                in_front || behind
+            }
             None => false,
         }
     }
@@ -342,9 +339,7 @@ impl StructureFilter {
         };
         let r = (p - vp).length();
         let t = self.noise.tolerance_at(r);
-        self.boxes
-            .iter()
-            .any(|b| (t > 0.0 && b.just_in_front(vp, p, r, t)) || b.hides(vp, p, r))
+        self.boxes.iter().any(|b| b.explains_along_ray(vp, p, r, t))
     }
 
     /// Whether the point lies on (within the padding of) the robot.
