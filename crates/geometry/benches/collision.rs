@@ -1,5 +1,7 @@
-//! Criterion benchmarks of the fast checker on the seed cell: state checks, clearance and
-//! certified segment checks.
+//! Criterion benchmarks of the fast checker: state checks, clearance and certified segment
+//! checks on the seed cell; exact state checks against the batched screen (eight
+//! configurations in vector lanes) on the seed cell and a MotionBenchMaker scene (UR5 +
+//! Robotiq URDF, rotated boxes).
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use evade_geometry::{CollisionWorld, Scene};
@@ -62,5 +64,48 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// The same free configurations checked one by one (`is_free`) and eight at a time
+/// (`all_free`); the batched figure is per batch of eight.
+fn bench_batched(c: &mut Criterion) {
+    let mbm = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/motionbenchmaker/table_pick_ur5/scene0001.yaml"
+    );
+    let mbm = evade_geometry::moveit::read_planning_scene(std::path::Path::new(mbm))
+        .and_then(|ps| {
+            ps.to_scene(evade_geometry::RobotSpec {
+                urdf: Some(evade_geometry::UrdfSource::Builtin(
+                    &evade_geometry::robots::UR5_ROBOTIQ85,
+                )),
+                ..evade_geometry::RobotSpec::ur(
+                    evade_kinematics::RobotModel::builtin("ur5").expect("built-in model"),
+                )
+            })
+        })
+        .expect("the sample MotionBenchMaker scene loads");
+    for (name, scene) in [("seed_cell", Scene::seed_cell()), ("mbm_table_pick", mbm)] {
+        let world = CollisionWorld::new(&scene).expect("scene loads");
+        let mut rng = StdRng::seed_from_u64(9);
+        let free: Vec<[f64; 6]> = (0..20_000)
+            .map(|_| random_joints(&mut rng))
+            .filter(|q| world.is_free(q))
+            .take(1024)
+            .collect();
+        let mut k = 0;
+        c.bench_function(&format!("is_free/{name}/free_states"), |b| {
+            b.iter(|| {
+                k = (k + 1) % free.len();
+                black_box(world.is_free(black_box(&free[k])))
+            })
+        });
+        c.bench_function(&format!("all_free/{name}/8_free_states"), |b| {
+            b.iter(|| {
+                k = (k + 8) % (free.len() - 8);
+                black_box(world.all_free(black_box(&free[k..k + 8])))
+            })
+        });
+    }
+}
+
+criterion_group!(benches, bench, bench_batched);
 criterion_main!(benches);

@@ -304,6 +304,23 @@ pub(crate) struct LinkGeometry {
     pub spheres: Vec<LocalSphere>,
 }
 
+/// One joint of a body's chain in the form every chain takes: the frame after joint `i` is
+/// `frame_i · pre · Rz(q_i) · post` (for a UR body the DH step `Rz(θ)·Tz(d)·Tx(a)·Rx(α)`,
+/// `pre` the identity; for a URDF joint about axis `a`, `pre = parent_from_joint · Q` and
+/// `post = Qᵀ` with `Q·z = a`). The batched checker poses eight configurations at once with
+/// it ([`CollisionWorld::motion_free_sampled`](crate::CollisionWorld::motion_free_sampled)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ChainStep {
+    pub pre: Pose,
+    /// `pre` is the identity (skip it).
+    pub pre_identity: bool,
+    pub post: Pose,
+    /// `post` is the identity (skip it).
+    pub post_identity: bool,
+    /// The joint turns its frame (a zero axis does not).
+    pub turns: bool,
+}
+
 /// Which sphere cover of the UR housings a built-in body uses.
 ///
 /// Both cover the housings, so a path valid for either is safe for the arm. They trade
@@ -663,6 +680,63 @@ impl RobotBody {
                 }
                 f
             }
+        }
+    }
+
+    /// The chain as six [`ChainStep`]s (the same frames as [`RobotBody::frames`], to rounding).
+    pub(crate) fn chain_steps(&self) -> [ChainStep; 6] {
+        let is_identity =
+            |p: &Pose| p.rotation == glam::DMat3::IDENTITY && p.translation == DVec3::ZERO;
+        match &self.chain {
+            Chain::Ur(_) => {
+                // q = 0: Rz(0) is the identity, so the constant part is frame_i⁻¹ · frame_{i+1}.
+                let f = self.frames(&[0.0; 6]);
+                std::array::from_fn(|i| {
+                    let post = f[i].inverse() * f[i + 1];
+                    ChainStep {
+                        pre: Pose::IDENTITY,
+                        pre_identity: true,
+                        post,
+                        post_identity: is_identity(&post),
+                        turns: true,
+                    }
+                })
+            }
+            Chain::General(joints) => std::array::from_fn(|i| {
+                let j = &joints[i];
+                if j.axis == DVec3::ZERO {
+                    return ChainStep {
+                        pre: j.parent_from_joint,
+                        pre_identity: is_identity(&j.parent_from_joint),
+                        post: Pose::IDENTITY,
+                        post_identity: true,
+                        turns: false,
+                    };
+                }
+                let a = j.axis.normalize();
+                // Q = (u, a × u, a): a rotation taking z to the axis (the identity for z).
+                let q = if a == DVec3::Z {
+                    glam::DMat3::IDENTITY
+                } else {
+                    let u = a.any_orthonormal_vector();
+                    glam::DMat3::from_cols(u, a.cross(u), a)
+                };
+                let pre = Pose {
+                    rotation: j.parent_from_joint.rotation * q,
+                    translation: j.parent_from_joint.translation,
+                };
+                let post = Pose {
+                    rotation: q.transpose(),
+                    translation: DVec3::ZERO,
+                };
+                ChainStep {
+                    pre,
+                    pre_identity: is_identity(&pre),
+                    post,
+                    post_identity: is_identity(&post),
+                    turns: true,
+                }
+            }),
         }
     }
 

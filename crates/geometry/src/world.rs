@@ -2,7 +2,10 @@
 //! objects and against itself, for single configurations and, certified, for straight
 //! joint-space segments (see the crate documentation for the guarantee).
 
+mod batch;
 mod grid;
+
+pub use batch::{LANES, SCREEN_MARGIN};
 
 use evade_kinematics::{Joints, Pose};
 use glam::{DMat3, DVec3};
@@ -15,7 +18,7 @@ use grid::Grid;
 thread_local! {
     /// This thread's [`CheckWork`] so far.
     static WORK: std::cell::Cell<CheckWork> =
-        const { std::cell::Cell::new(CheckWork { states: 0, evaluations: 0 }) };
+        const { std::cell::Cell::new(CheckWork { states: 0, evaluations: 0, screened: 0 }) };
     /// Posed sphere centres of the current check (scratch, one per thread).
     static POSED: std::cell::RefCell<Vec<DVec3>> = const { std::cell::RefCell::new(Vec::new()) };
     /// Per-link motion-bound sums of the current segment check (scratch, one per thread).
@@ -113,6 +116,10 @@ pub struct CheckWork {
     /// bounds its clearance over an interval; about twice the cost of a state check on the
     /// MotionBenchMaker UR5 scenes).
     pub evaluations: u64,
+    /// Configurations of the batched, sampled screens ([`CollisionWorld::motion_free_sampled`],
+    /// [`CollisionWorld::all_free`]); eight are checked at once, so each costs a fraction of a
+    /// state check.
+    pub screened: u64,
 }
 
 #[inline(always)]
@@ -122,6 +129,18 @@ fn count_work(states: u64, evaluations: u64) {
         w.set(CheckWork {
             states: c.states + states,
             evaluations: c.evaluations + evaluations,
+            ..c
+        });
+    });
+}
+
+#[inline(always)]
+fn count_screened(n: u64) {
+    WORK.with(|w| {
+        let c = w.get();
+        w.set(CheckWork {
+            screened: c.screened + n,
+            ..c
         });
     });
 }
@@ -156,6 +175,8 @@ struct Prim {
     kind: PrimKind,
     /// Links allowed to touch it (bit per link index).
     allowed: u64,
+    /// The same object in single precision, for the batched checks.
+    lanes: batch::PrimLanes,
 }
 
 /// The motion bound of one link (or, restricted to the joints in between, of one
@@ -298,7 +319,7 @@ impl Prim {
                 (PrimKind::Grid(Box::new(g)), c, r)
             }
         };
-        Prim {
+        let mut prim = Prim {
             center: object.pose.transform_point(local_center),
             radius: radius * (1.0 + 1e-12) + 1e-12,
             rot: object_from_base.rotation,
@@ -306,7 +327,10 @@ impl Prim {
             aligned: object_from_base.rotation == DMat3::IDENTITY,
             kind,
             allowed: 0,
-        }
+            lanes: batch::PrimLanes::EMPTY,
+        };
+        prim.lanes = batch::PrimLanes::new(&prim);
+        prim
     }
 
     /// Whether the ball (`c` in the base frame, `r`) touches the object (distance ≤ 0).
@@ -372,6 +396,8 @@ impl Prim {
 #[derive(Clone, Debug)]
 pub struct CollisionWorld {
     body: RobotBody,
+    /// The body in single precision for the batched checks (`batch.rs`).
+    lanes: batch::BodyLanes,
     padding: f64,
     // Structure of arrays: the spheres of link `l` are `start[l]..start[l + 1]`, centres in
     // the link's moving frame.
@@ -458,6 +484,7 @@ impl CollisionWorld {
             prims: Vec::new(),
             allowed: allowed.to_vec(),
             padding: 0.0,
+            lanes: batch::BodyLanes::default(),
             body: body.clone(),
         };
         for l in &model.links {
@@ -500,6 +527,7 @@ impl CollisionWorld {
             }));
         }
         debug_assert!(w.frame.len() <= MAX_LINKS);
+        w.lanes = batch::BodyLanes::new(&w, &body);
         for o in objects {
             w.add_object(o.clone())?;
         }

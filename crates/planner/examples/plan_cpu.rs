@@ -5,8 +5,11 @@
 //! re-check (that is the bench's job).
 //!
 //! `cargo run --release -p evade-planner --example plan_cpu -- DIR [--every N] [--repeat N]`
-//! prints per set and overall the median / p95 / max of planning + simplification in µs of
-//! CPU time (best of `--repeat` runs per problem) and the mean simplified path length.
+//! prints per set and overall the median / p95 / max of planning + simplification (and
+//! certification) in µs of CPU time (best of `--repeat` runs per problem) for the configured
+//! planner and, interleaved on the same problems, for the same planner with every check
+//! certified as it is made (`screen` off); the mean simplified path lengths, the screened
+//! path's repaired segments and fallbacks, and the checking work (`thread_work`).
 
 mod sweep;
 
@@ -47,6 +50,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let every: usize = value("--every").map_or(Ok(1), str::parse)?;
     let repeat: usize = value("--repeat").map_or(Ok(1), str::parse)?;
+    // `--only`: the configured planner twice instead of beside the certified one (for
+    // counting its instructions alone).
+    let only = args.iter().any(|a| a == "--only");
     let robot = RobotSpec {
         urdf: Some(UrdfSource::Builtin(&robots::UR5_ROBOTIQ85)),
         ..RobotSpec::ur(RobotModel::builtin("ur5")?)
@@ -59,105 +65,147 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut base = PlannerConfig::seeded(1);
     base.termination = Termination::seconds(5.0, u64::MAX);
     sweep::apply(&mut base, value)?;
-    let mut by_set: std::collections::BTreeMap<String, (Vec<f64>, f64, usize)> = Default::default();
+    // The same planner with every check certified as it is made (no screen): the planner
+    // before screening, timed interleaved with `base` on the same problems.
+    let mut certified = base;
+    certified.screen = None;
+    #[derive(Default)]
+    struct SetRow {
+        new: Vec<f64>,
+        old: Vec<f64>,
+        length: f64,
+        old_length: f64,
+        repairs: u64,
+        fallbacks: u64,
+        certify_us: Vec<f64>,
+        plan_us: Vec<f64>,
+        simplify_us: Vec<f64>,
+        iterations: Vec<f64>,
+        work: [u64; 3],
+    }
+    let mut by_set: std::collections::BTreeMap<String, SetRow> = Default::default();
     let mut unsolved = 0;
-    let mut work_by_set: std::collections::BTreeMap<String, [u64; 4]> = Default::default();
     for (i, p) in set.iter().enumerate() {
         let world = CollisionWorld::new(&p.scene)?;
         let space = JointSpace::from_limits(&world.body().position_limits());
-        let mut c = base;
-        c.rrt.seed = base.rrt.seed.wrapping_add(i as u64);
+        let seed = base.rrt.seed.wrapping_add(i as u64);
+        let (mut c, mut c_old) = (base, certified);
+        c.rrt.seed = seed;
+        c_old.rrt.seed = seed;
         let goal = p.planner_goal();
-        let mut best = f64::INFINITY;
-        let mut length = 0.0;
-        let mut solved = false;
-        // The collision-checking work of the search alone, then of search + simplification
-        // (deterministic: the same on any machine).
-        let work = |c: &PlannerConfig| {
-            let w0 = CollisionWorld::thread_work();
-            let ok = plan(&world, &space, None, &p.start, &goal, c).is_ok();
-            let w1 = CollisionWorld::thread_work();
-            (ok, w1.states - w0.states, w1.evaluations - w0.evaluations)
-        };
-        let mut search_only = c;
-        search_only.simplifier = None;
-        let (ok, s_states, s_evals) = work(&search_only);
-        let (_, t_states, t_evals) = work(&c);
-        if ok {
-            let e = work_by_set.entry(p.set.clone()).or_default();
-            e[0] += s_states;
-            e[1] += s_evals;
-            e[2] += t_states - s_states;
-            e[3] += t_evals - s_evals;
-        }
+        let (mut best, mut best_old) = (f64::INFINITY, f64::INFINITY);
+        let mut done = None;
+        let mut done_old = None;
+        let mut work = [0u64; 3];
         for _ in 0..repeat.max(1) {
+            let w0 = CollisionWorld::thread_work();
             let t0 = cpu_seconds();
             let r = plan(&world, &space, None, &p.start, &goal, &c);
             let t = cpu_seconds() - t0;
-            match r {
-                Ok(r) => {
-                    solved = true;
-                    length = r.path.length();
+            let w1 = CollisionWorld::thread_work();
+            work = [
+                w1.states - w0.states,
+                w1.evaluations - w0.evaluations,
+                w1.screened - w0.screened,
+            ];
+            let t1 = cpu_seconds();
+            let r_old = if only {
+                plan(&world, &space, None, &p.start, &goal, &c)
+            } else {
+                plan(&world, &space, None, &p.start, &goal, &c_old)
+            };
+            let t_old = cpu_seconds() - t1;
+            match (r, r_old) {
+                (Ok(r), Ok(r_old)) => {
                     best = best.min(t);
+                    best_old = best_old.min(t_old);
+                    done = Some(r);
+                    done_old = Some(r_old);
                 }
-                Err(evade_planner::PlanError::InvalidStart { .. })
-                | Err(evade_planner::PlanError::InvalidGoal { .. }) => break,
-                Err(e) => {
-                    eprintln!("{}: {e}", p.name);
+                (Err(evade_planner::PlanError::InvalidStart { .. }), _)
+                | (Err(evade_planner::PlanError::InvalidGoal { .. }), _) => break,
+                (r, r_old) => {
+                    eprintln!(
+                        "{}: screened {:?}, certified {:?}",
+                        p.name,
+                        r.err().map(|e| e.to_string()),
+                        r_old.err().map(|e| e.to_string())
+                    );
                     unsolved += 1;
                     break;
                 }
             }
         }
-        if solved {
+        if let (Some(r), Some(r_old)) = (done, done_old) {
             let e = by_set.entry(p.set.clone()).or_default();
-            e.0.push(best * 1e6);
-            e.1 += length;
-            e.2 += 1;
+            e.new.push(best * 1e6);
+            e.old.push(best_old * 1e6);
+            e.length += r.path.length();
+            e.old_length += r_old.path.length();
+            e.repairs += u64::from(r.stats.screen_repairs);
+            e.certify_us.push(r.stats.certify_us);
+            e.plan_us.push(r.stats.plan_us);
+            e.simplify_us.push(r.stats.simplify_us);
+            e.iterations.push(r.stats.iterations as f64);
+            e.fallbacks += u64::from(r.stats.screen_fallback);
+            for (total, w) in e.work.iter_mut().zip(work) {
+                *total += w;
+            }
         }
     }
-    let mut all = Vec::new();
-    let mut all_length = 0.0;
-    let row = |name: &str, t: &mut Vec<f64>, length: f64| {
-        t.sort_by(f64::total_cmp);
+    let row = |name: &str, r: &mut SetRow| {
+        r.new.sort_by(f64::total_cmp);
+        r.old.sort_by(f64::total_cmp);
+        r.certify_us.sort_by(f64::total_cmp);
+        r.plan_us.sort_by(f64::total_cmp);
+        r.simplify_us.sort_by(f64::total_cmp);
+        r.iterations.sort_by(f64::total_cmp);
+        let n = r.new.len().max(1) as f64;
         println!(
-            "{name:<22} solved {:>3}  cpu µs median {:>8.1} p95 {:>8.1} max {:>9.1}  mean length {:.3} rad",
-            t.len(),
-            quantile(t, 0.5),
-            quantile(t, 0.95),
-            t.last().copied().unwrap_or(f64::NAN),
-            length / t.len().max(1) as f64
+            "{name:<22} solved {:>3}  cpu µs median / p95 / max: screened {:>7.1} / {:>8.1} / {:>9.1}, certified {:>8.1} / {:>8.1} / {:>9.1}  median ratio {:>5.2}",
+            r.new.len(),
+            quantile(&r.new, 0.5),
+            quantile(&r.new, 0.95),
+            r.new.last().copied().unwrap_or(f64::NAN),
+            quantile(&r.old, 0.5),
+            quantile(&r.old, 0.95),
+            r.old.last().copied().unwrap_or(f64::NAN),
+            quantile(&r.old, 0.5) / quantile(&r.new, 0.5),
+        );
+        println!(
+            "{:<22} mean length {:.3} rad (certified {:.3}); wall µs median search {:.0}, simplify {:.0}, certification {:.0}; iterations median {:.0}; repaired segments {}, fallbacks {}; per problem (screened mode): {:.0} states, {:.0} evaluations, {:.0} screened",
+            "",
+            r.length / n,
+            r.old_length / n,
+            quantile(&r.plan_us, 0.5),
+            quantile(&r.simplify_us, 0.5),
+            quantile(&r.certify_us, 0.5),
+            quantile(&r.iterations, 0.5),
+            r.repairs,
+            r.fallbacks,
+            r.work[0] as f64 / n,
+            r.work[1] as f64 / n,
+            r.work[2] as f64 / n,
         );
     };
-    let mut work_all = [0u64; 4];
-    for (name, (t, length, n)) in &mut by_set {
-        all.extend_from_slice(t);
-        all_length += *length;
-        row(name, t, *length);
-        let w = work_by_set.get(name).copied().unwrap_or_default();
-        for k in 0..4 {
-            work_all[k] += w[k];
+    let mut all = SetRow::default();
+    for (name, r) in &mut by_set {
+        row(name, r);
+        all.new.extend_from_slice(&r.new);
+        all.old.extend_from_slice(&r.old);
+        all.length += r.length;
+        all.old_length += r.old_length;
+        all.repairs += r.repairs;
+        all.certify_us.extend_from_slice(&r.certify_us);
+        all.plan_us.extend_from_slice(&r.plan_us);
+        all.simplify_us.extend_from_slice(&r.simplify_us);
+        all.iterations.extend_from_slice(&r.iterations);
+        all.fallbacks += r.fallbacks;
+        for (total, w) in all.work.iter_mut().zip(r.work) {
+            *total += w;
         }
-        let per = |v: u64| v as f64 / (*n).max(1) as f64;
-        println!(
-            "{:<22} per problem: search {:.0} states {:.0} evaluations, simplify {:.0} states {:.0} evaluations",
-            "",
-            per(w[0]),
-            per(w[1]),
-            per(w[2]),
-            per(w[3])
-        );
     }
-    let n = all.len().max(1) as f64;
-    row("all", &mut all, all_length);
-    println!(
-        "{:<22} per problem: search {:.0} states {:.0} evaluations, simplify {:.0} states {:.0} evaluations",
-        "",
-        work_all[0] as f64 / n,
-        work_all[1] as f64 / n,
-        work_all[2] as f64 / n,
-        work_all[3] as f64 / n
-    );
+    row("all", &mut all);
     println!("unsolved {unsolved}");
     Ok(())
 }

@@ -487,8 +487,15 @@ pub struct BenchReport {
     pub plan_us: Summary,
     /// Simplification time, µs (solved problems).
     pub simplify_us: Summary,
-    /// Planning plus simplification, µs (solved problems).
+    /// Certifying a screened path ([`PlannerConfig::screen`]), µs (solved problems; 0 without
+    /// screening).
+    pub certify_us: Summary,
+    /// Planning plus simplification plus certification, µs (solved problems).
     pub total_us: Summary,
+    /// Screened paths the certificate refused in part (repaired by certified searches).
+    pub screen_repaired: usize,
+    /// Screened paths planned again with certified checks only.
+    pub screen_fallbacks: usize,
     /// Mean collision checks per solved problem.
     pub mean_collision_checks: f64,
     /// Solved by the direct start–goal segment.
@@ -582,8 +589,11 @@ pub fn run(
 /// What happened to one problem of a run.
 struct Outcome {
     set: String,
-    /// Planning and simplification time of the fastest run, µs, when solved.
-    times: Option<(f64, f64)>,
+    /// Planning, simplification and certification time of the fastest run, µs, when solved.
+    times: Option<(f64, f64, f64)>,
+    /// The screened path needed a certified repair, or a certified re-plan.
+    repaired: bool,
+    fallback: bool,
     checks: u64,
     length: f64,
     direct: bool,
@@ -609,6 +619,8 @@ pub fn run_with(
         let mut outcome = Outcome {
             set: p.set.clone(),
             times: None,
+            repaired: false,
+            fallback: false,
             checks: 0,
             length: 0.0,
             direct: false,
@@ -618,17 +630,19 @@ pub fn run_with(
         };
         match plan(&world, &space, None, &p.start, &goal, &c) {
             Ok(result) => {
-                let (mut best_plan, mut best_simplify) =
-                    (result.stats.plan_us, result.stats.simplify_us);
+                let times = |s: &crate::PlanStats| (s.plan_us, s.simplify_us, s.certify_us);
+                let sum = |t: (f64, f64, f64)| t.0 + t.1 + t.2;
+                let mut best = times(&result.stats);
                 for _ in 1..repeat {
                     if let Ok(again) = plan(&world, &space, None, &p.start, &goal, &c)
-                        && again.stats.plan_us + again.stats.simplify_us < best_plan + best_simplify
+                        && sum(times(&again.stats)) < sum(best)
                     {
-                        best_plan = again.stats.plan_us;
-                        best_simplify = again.stats.simplify_us;
+                        best = times(&again.stats);
                     }
                 }
-                outcome.times = Some((best_plan, best_simplify));
+                outcome.times = Some(best);
+                outcome.repaired = result.stats.screen_repairs > 0;
+                outcome.fallback = result.stats.screen_fallback;
                 outcome.checks = result.stats.collision_checks;
                 outcome.length = result.stats.path_length_rad;
                 outcome.direct = result.stats.direct;
@@ -675,13 +689,17 @@ fn summarise(outcomes: &[&Outcome], repeat: usize) -> BenchReport {
         ..BenchReport::default()
     };
     let (mut plan_us, mut simplify_us, mut total_us) = (Vec::new(), Vec::new(), Vec::new());
+    let mut certify_us = Vec::new();
     let (mut checks, mut length) = (0u64, 0.0);
     for o in outcomes {
-        if let Some((p, s)) = o.times {
+        if let Some((p, s, c)) = o.times {
             report.solved += 1;
             plan_us.push(p);
             simplify_us.push(s);
-            total_us.push(p + s);
+            certify_us.push(c);
+            total_us.push(p + s + c);
+            report.screen_repaired += usize::from(o.repaired);
+            report.screen_fallbacks += usize::from(o.fallback);
             checks += o.checks;
             length += o.length;
             report.direct += usize::from(o.direct);
@@ -709,6 +727,7 @@ fn summarise(outcomes: &[&Outcome], repeat: usize) -> BenchReport {
     report.success_rate_solvable = rate(report.solved, report.solvable);
     report.plan_us = Summary::of(&plan_us);
     report.simplify_us = Summary::of(&simplify_us);
+    report.certify_us = Summary::of(&certify_us);
     report.total_us = Summary::of(&total_us);
     report.mean_collision_checks = if report.solved > 0 {
         checks as f64 / report.solved as f64

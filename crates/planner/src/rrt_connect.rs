@@ -105,15 +105,77 @@ pub struct RrtStats {
 
 const ROOT: u32 = u32::MAX;
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn nearest_avx2(cols: &[Vec<f64>; 6], n: usize, q: &Joints) -> usize {
+    nearest_scan(cols, n, q)
+}
+
+#[inline(never)]
+fn nearest_baseline(cols: &[Vec<f64>; 6], n: usize, q: &Joints) -> usize {
+    nearest_scan(cols, n, q)
+}
+
+/// The scan behind [`Tree::nearest`]: eight nodes at a time, the first of equals.
+#[inline(always)]
+fn nearest_scan(cols: &[Vec<f64>; 6], n: usize, q: &Joints) -> usize {
+    const W: usize = 8;
+    let mut best = 0;
+    let mut best_d = f64::INFINITY;
+    let full = n / W * W;
+    let mut base = 0;
+    while base < full {
+        let mut d = [0.0f64; W];
+        for (col, &qj) in cols.iter().zip(q) {
+            let Some(col) = col.get(base..base + W) else {
+                break;
+            };
+            for k in 0..W {
+                let t = col[k] - qj;
+                d[k] += t * t;
+            }
+        }
+        // Pairwise compare-and-select (no NaN rules): vector minima.
+        let select = |a: f64, b: f64| if b < a { b } else { a };
+        let m4: [f64; 4] = std::array::from_fn(|k| select(d[k], d[k + 4]));
+        let m2: [f64; 2] = std::array::from_fn(|k| select(m4[k], m4[k + 2]));
+        let least = select(m2[0], m2[1]);
+        if least < best_d {
+            for (k, &dk) in d.iter().enumerate() {
+                if dk < best_d {
+                    best_d = dk;
+                    best = base + k;
+                }
+            }
+        }
+        base += W;
+    }
+    for i in full..n {
+        let mut d = 0.0;
+        for (j, col) in cols.iter().enumerate() {
+            let t = col[i] - q[j];
+            d += t * t;
+        }
+        if d < best_d {
+            best_d = d;
+            best = i;
+        }
+    }
+    best
+}
+
 /// A search tree: flat nodes plus parent indices (`ROOT` for roots).
 struct Tree {
     nodes: Vec<Joints>,
+    /// The nodes by coordinate (structure of arrays), for the nearest-neighbour scan, which
+    /// then runs over eight nodes at a time in vector lanes; a dead node's are +∞.
+    cols: [Vec<f64>; 6],
     parent: Vec<u32>,
     /// Whether the edge to the parent has passed the certified check.
     certified: Vec<bool>,
     /// Cut from the tree (an ancestor edge failed certification).
     dead: Vec<bool>,
-    any_dead: bool,
 }
 
 enum Extend {
@@ -127,10 +189,10 @@ impl Tree {
         let mut nodes = Vec::with_capacity(256);
         nodes.extend_from_slice(roots);
         Tree {
+            cols: std::array::from_fn(|j| roots.iter().map(|q| q[j]).collect()),
             parent: vec![ROOT; roots.len()],
             certified: vec![true; roots.len()],
             dead: vec![false; roots.len()],
-            any_dead: false,
             nodes,
         }
     }
@@ -138,6 +200,9 @@ impl Tree {
     /// A further root (a goal that joins the search late).
     fn add_root(&mut self, q: Joints) {
         self.nodes.push(q);
+        for (col, v) in self.cols.iter_mut().zip(q) {
+            col.push(v);
+        }
         self.parent.push(ROOT);
         self.certified.push(true);
         self.dead.push(false);
@@ -146,34 +211,26 @@ impl Tree {
     #[inline]
     fn push(&mut self, q: Joints, parent: usize) -> usize {
         self.nodes.push(q);
+        for (col, v) in self.cols.iter_mut().zip(q) {
+            col.push(v);
+        }
         self.parent.push(parent as u32);
         self.certified.push(false);
         self.dead.push(false);
         self.nodes.len() - 1
     }
 
+    /// The live node nearest to `q` (the first of equals; node 0 when none is live). The
+    /// distances are summed in the order of [`distance_squared`], so the answer is the plain
+    /// scan's. Compiled for AVX2 where the CPU has it (eight nodes in two registers).
     #[inline]
     fn nearest(&self, q: &Joints) -> usize {
-        let mut best = 0;
-        let mut best_d = f64::INFINITY;
-        if self.any_dead {
-            for (i, n) in self.nodes.iter().enumerate() {
-                let d = distance_squared(n, q);
-                if d < best_d && !self.dead[i] {
-                    best_d = d;
-                    best = i;
-                }
-            }
-        } else {
-            for (i, n) in self.nodes.iter().enumerate() {
-                let d = distance_squared(n, q);
-                if d < best_d {
-                    best_d = d;
-                    best = i;
-                }
-            }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { nearest_avx2(&self.cols, self.nodes.len(), q) };
         }
-        best
+        nearest_baseline(&self.cols, self.nodes.len(), q)
     }
 
     /// Certifies the edges from node `i` up to its root; on the first failure cuts the
@@ -204,13 +261,20 @@ impl Tree {
 
     /// Marks node `i` and every descendant dead.
     fn cut(&mut self, i: usize) {
-        self.dead[i] = true;
-        self.any_dead = true;
+        self.kill(i);
         for j in i + 1..self.nodes.len() {
             let p = self.parent[j];
             if p != ROOT && self.dead[p as usize] {
-                self.dead[j] = true;
+                self.kill(j);
             }
+        }
+    }
+
+    /// Marks node `i` dead and moves it out of the nearest-neighbour scan's reach.
+    fn kill(&mut self, i: usize) {
+        self.dead[i] = true;
+        for col in &mut self.cols {
+            col[i] = f64::INFINITY;
         }
     }
 
@@ -257,6 +321,22 @@ impl RrtConnect {
         termination: Termination,
         counter: &CheckCounter,
         stats: &mut RrtStats,
+    ) -> PlanStatus {
+        self.solve_until(world, space, problem, termination, counter, stats, None)
+    }
+
+    /// [`RrtConnect::solve`] that also stops (as at a timeout, [`PlanStatus::Timeout`]) once
+    /// `cancel` is set: a search racing another that has already won.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn solve_until<W: ValidityWorld + ?Sized>(
+        &self,
+        world: &W,
+        space: &JointSpace,
+        problem: &ProblemDefinition,
+        termination: Termination,
+        counter: &CheckCounter,
+        stats: &mut RrtStats,
+        cancel: Option<&std::sync::atomic::AtomicBool>,
     ) -> PlanStatus {
         let started = Instant::now();
         let deadline = termination.deadline(started);
@@ -319,6 +399,12 @@ impl RrtConnect {
         let mut iteration = 0u64;
         loop {
             let out_of_iterations = iteration >= termination.max_iterations;
+            let cancelled = cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+            if cancelled {
+                stats.iterations = iteration;
+                stats.tree_nodes = start_tree.nodes.len() + goal_tree.nodes.len();
+                return PlanStatus::Timeout;
+            }
             if out_of_iterations || deadline.is_some_and(|d| Instant::now() >= d) {
                 stats.iterations = iteration;
                 stats.tree_nodes = start_tree.nodes.len() + goal_tree.nodes.len();

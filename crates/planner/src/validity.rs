@@ -45,6 +45,62 @@ pub trait MotionValidator: Sync {
         let _ = budget;
         self.check_motion(a, b)
     }
+
+    /// A *sampled* screen of `a → b`, cheaper than the certified check: whether every
+    /// configuration at steps of at most `resolution` radians from `a` to `b` (`b` included)
+    /// is valid. `Some(false)` proves a collision; `Some(true)` proves nothing between the
+    /// samples. `None` (the default) when the world has no screen cheaper than its state
+    /// checks one by one. A planner that screens must certify what it returns
+    /// ([`crate::PlannerConfig::screen`]).
+    fn screen_motion(&self, a: &Joints, b: &Joints, resolution: f64) -> Option<bool> {
+        let _ = (a, b, resolution);
+        None
+    }
+}
+
+/// The world as a screening planner sees it: state checks are the world's, and every motion
+/// check is the world's sampled screen at `resolution` ([`MotionValidator::screen_motion`]),
+/// not its certified check. What a planner finds in it is certified afterwards
+/// (`planning::certify`).
+pub(crate) struct Screened<'a, W: ?Sized> {
+    pub(crate) world: &'a W,
+    pub(crate) resolution: f64,
+}
+
+impl<W: ValidityWorld + ?Sized> StateValidityChecker for Screened<'_, W> {
+    #[inline]
+    fn is_valid(&self, q: &Joints) -> bool {
+        self.world.is_valid(q)
+    }
+
+    fn invalid_reason(&self, q: &Joints) -> Option<String> {
+        self.world.invalid_reason(q)
+    }
+
+    fn nearest_obstacle(&self, q: &Joints) -> Option<evade_geometry::Proximity> {
+        self.world.nearest_obstacle(q)
+    }
+}
+
+impl<W: ValidityWorld + ?Sized> MotionValidator for Screened<'_, W> {
+    #[inline]
+    fn check_motion(&self, a: &Joints, b: &Joints) -> bool {
+        self.world
+            .screen_motion(a, b, self.resolution)
+            .unwrap_or_else(|| self.world.check_motion(a, b))
+    }
+
+    /// The screen is cheap everywhere: the budget (which bounds the certified check's work)
+    /// does not apply.
+    #[inline]
+    fn check_motion_within(&self, a: &Joints, b: &Joints, _budget: u64) -> bool {
+        self.check_motion(a, b)
+    }
+
+    #[inline]
+    fn screen_motion(&self, a: &Joints, b: &Joints, resolution: f64) -> Option<bool> {
+        self.world.screen_motion(a, b, resolution)
+    }
 }
 
 /// A world that answers both questions (the usual case: a collision world).
@@ -183,13 +239,20 @@ impl CheckCounter {
     /// The order is coarse to fine (`b`, then the midpoint, the quarter points, …: the
     /// van der Corput order of the steps), so an obstacle across the middle of the segment is
     /// found after a few states rather than after walking half of it.
-    pub fn sampled_motion<W: StateValidityChecker + ?Sized>(
+    ///
+    /// A world with a batched screen ([`MotionValidator::screen_motion`]) answers it in one
+    /// call (counted as one motion check).
+    pub fn sampled_motion<W: ValidityWorld + ?Sized>(
         &self,
         world: &W,
         a: &Joints,
         b: &Joints,
         resolution: f64,
     ) -> bool {
+        if let Some(free) = world.screen_motion(a, b, resolution) {
+            self.motions.set(self.motions.get() + 1);
+            return free;
+        }
         if !self.is_valid(world, b) {
             return false;
         }
@@ -271,6 +334,13 @@ mod tests {
         }
         fn invalid_reason(&self, _: &Joints) -> Option<String> {
             None
+        }
+    }
+
+    /// No screen: `sampled_motion` asks the states one by one.
+    impl MotionValidator for Recorder {
+        fn check_motion(&self, _: &Joints, _: &Joints) -> bool {
+            panic!("sampled_motion asks states only")
         }
     }
 

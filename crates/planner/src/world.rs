@@ -1,6 +1,7 @@
 //! [`evade_geometry::CollisionWorld`] as the planner's world: its exact configuration check
 //! is the [`StateValidityChecker`], its certified segment check
-//! ([`CollisionWorld::motion_free`]) the [`MotionValidator`].
+//! ([`CollisionWorld::motion_free`]) the [`MotionValidator`], and its batched sampled check
+//! ([`CollisionWorld::motion_free_sampled`]) the screen a screening planner searches with.
 
 use evade_geometry::CollisionWorld;
 use evade_kinematics::Joints;
@@ -31,5 +32,10 @@ impl MotionValidator for CollisionWorld {
     #[inline]
     fn check_motion_within(&self, a: &Joints, b: &Joints, budget: u64) -> bool {
         self.motion_free_within(a, b, budget)
+    }
+
+    #[inline]
+    fn screen_motion(&self, a: &Joints, b: &Joints, resolution: f64) -> Option<bool> {
+        Some(self.motion_free_sampled(a, b, resolution))
     }
 }

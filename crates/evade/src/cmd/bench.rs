@@ -99,6 +99,14 @@ pub struct BenchPlanArgs {
     /// With `--moveit`: at most N problems of each set.
     #[arg(long, value_name = "N", requires = "moveit")]
     limit: Option<usize>,
+    /// Search and simplify with the batched sampled screen at this resolution (radians), then
+    /// certify the path (the planner's default); `none`: every check certified as it is made.
+    #[arg(long, value_name = "RAD|none")]
+    screen: Option<String>,
+    /// Race two searches on two cores once one has not found a path in 64 iterations (the
+    /// timings are then wall-clock time of both cores' work).
+    #[arg(long)]
+    race: bool,
 }
 
 /// Dispatches `evade bench …`.
@@ -145,7 +153,14 @@ fn print_report(name: &str, r: &BenchReport, validate: bool, reasons: bool) {
     );
     println!("{}", row("plan", &r.plan_us));
     println!("{}", row("simplify", &r.simplify_us));
+    println!("{}", row("certify", &r.certify_us));
     println!("{}", row("total", &r.total_us));
+    if r.screen_repaired + r.screen_fallbacks > 0 {
+        println!(
+            "screened paths repaired by a certified search {}, planned again certified {}",
+            r.screen_repaired, r.screen_fallbacks
+        );
+    }
     if !reasons {
         return;
     }
@@ -220,6 +235,15 @@ fn bench_plan(a: &BenchPlanArgs) -> Result<ExitCode> {
         bail!("--range {} must be a positive number of radians", a.range);
     }
     config.rrt.range = a.range;
+    match a.screen.as_deref() {
+        None => {}
+        Some("none") => config.screen = None,
+        Some(v) => match v.parse::<f64>() {
+            Ok(r) if r.is_finite() && r > 0.0 => config.screen = Some(r),
+            _ => bail!("--screen {v}: expected a positive number of radians or `none`"),
+        },
+    }
+    config.race = a.race;
     if let Some(r) = a.lazy {
         if !(r.is_finite() && r > 0.0) {
             bail!("--lazy {r} must be a positive number of radians");

@@ -482,3 +482,97 @@ fn removing_objects_and_allowing_contacts_keep_the_checker_consistent() {
         assert_eq!(world.is_free(&q), fresh.is_free(&q), "{q:?}");
     }
 }
+
+/// The batched screens (eight configurations in vector lanes, single precision) agree with
+/// the exact checker for every configuration they sample — a screened-free configuration is
+/// free, and one with more clearance than the screen's margin (a few ulps of single precision
+/// by a wide factor) is screened free —, singly, in batches of every length, and along
+/// segments: on every object kind (the busy cell's points, voxels, capsule and sphere),
+/// rotated boxes (MotionBenchMaker, URDF robot), both UR sphere covers, with padding and
+/// allowed contacts.
+#[test]
+fn batched_screens_agree_with_the_exact_checker() {
+    let mut tight = busy_cell();
+    tight.robot.collision = evade_geometry::CollisionModel::Tight;
+    let mut padded = busy_cell();
+    padded
+        .allowed_contacts
+        .push(("wrist_3_link".into(), "cloud".into()));
+    let scenes = [
+        (busy_cell(), 0.0),
+        (padded, 0.02),
+        (tight, 0.0),
+        (motionbenchmaker_scene("cage_ur5"), 0.0),
+        (motionbenchmaker_scene("bookshelf_thin_ur5"), 0.01),
+    ];
+    let margin = 10.0 * evade_geometry::world::SCREEN_MARGIN;
+    for (k, (scene, padding)) in scenes.iter().enumerate() {
+        let world = CollisionWorld::new(scene).unwrap().with_padding(*padding);
+        // Exact verdict, and whether it is clear of the screen's margin.
+        let exact = |q: &Joints| (world.is_free(q), world.clearance(q).abs() > margin);
+        let agrees = |screened: bool, (free, clear): (bool, bool)| {
+            if screened { free } else { !free || !clear }
+        };
+        let mut rng = StdRng::seed_from_u64(70 + k as u64);
+        let qs: Vec<Joints> = (0..800).map(|_| random_q(&mut rng)).collect();
+        let verdicts: Vec<(bool, bool)> = qs.iter().map(exact).collect();
+        let free = verdicts.iter().filter(|v| v.0).count();
+        assert!(free > 40 && free < 760, "scene {k}: {free} of 800 free");
+        let mut screened_free = 0;
+        for (q, &v) in qs.iter().zip(&verdicts) {
+            let s = world.all_free(&[*q]);
+            assert!(agrees(s, v), "scene {k}: {q:?} screened {s}, exact {v:?}");
+            screened_free += usize::from(s);
+        }
+        assert!(
+            screened_free + 5 >= free,
+            "scene {k}: {screened_free} of {free} free screened free"
+        );
+        // Batches of 1–13 configurations: free only if every one is.
+        let mut i = 0;
+        while i < qs.len() {
+            let n = 1 + (i % 13);
+            let end = (i + n).min(qs.len());
+            let part = &verdicts[i..end];
+            let v = (part.iter().all(|v| v.0), part.iter().all(|v| v.1));
+            let s = world.all_free(&qs[i..end]);
+            assert!(
+                agrees(s, v),
+                "scene {k}: batch at {i}: screened {s}, exact {v:?}"
+            );
+            i = end;
+        }
+        // Segments from free configurations: the screen is the conjunction of the exact
+        // checks at its sample points.
+        let (mut passed, mut refused) = (0, 0);
+        for (a, _) in qs.iter().zip(&verdicts).filter(|(_, v)| v.0).take(60) {
+            let reach = [0.05, 0.4, 1.5][(passed + refused) % 3];
+            let b: Joints = std::array::from_fn(|j| a[j] + rng.random_range(-reach..reach));
+            let resolution = [0.01, 0.05, 0.2][(passed + refused) % 3];
+            let d = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f64>()
+                .sqrt();
+            let n = ((d / resolution).ceil() as usize).max(1);
+            let samples: Vec<(bool, bool)> = (1..=n)
+                .map(|s| {
+                    let t = s as f64 / n as f64;
+                    exact(&std::array::from_fn(|j| a[j] + (b[j] - a[j]) * t))
+                })
+                .collect();
+            let v = (samples.iter().all(|v| v.0), samples.iter().all(|v| v.1));
+            let got = world.motion_free_sampled(a, &b, resolution);
+            assert!(
+                agrees(got, v),
+                "scene {k}: {a:?} → {b:?} at {resolution}: {got}, {v:?}"
+            );
+            if got { passed += 1 } else { refused += 1 }
+        }
+        assert!(
+            passed > 5 && refused > 5,
+            "scene {k}: {passed} passed, {refused} refused"
+        );
+    }
+}

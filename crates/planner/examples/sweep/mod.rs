@@ -5,7 +5,8 @@ use evade_planner::PlannerConfig;
 
 /// Sets what the flags `value` finds ask for: `--range`, `--lazy`, `--narrow-range`,
 /// `--narrow-res`, `--narrow-after`, `--simp-res`, `--attempts`, `--failures`, `--budget`,
-/// `--smooth`.
+/// `--smooth`, `--screen` (a resolution in radians, or `none` for certified checks only),
+/// `--race true|false`.
 pub fn apply<'a>(
     config: &mut PlannerConfig,
     value: impl Fn(&str) -> Option<&'a str>,
@@ -21,6 +22,14 @@ pub fn apply<'a>(
             *into = v.parse()?;
         }
         Ok(())
+    }
+    if let Some(v) = value("--race") {
+        config.race = v.parse()?;
+    }
+    match value("--screen") {
+        Some("none") => config.screen = None,
+        Some(v) => config.screen = Some(v.parse()?),
+        None => {}
     }
     set(value("--range"), &mut config.rrt.range)?;
     set(value("--lazy"), &mut config.rrt.resolution)?;
