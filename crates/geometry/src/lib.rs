@@ -24,9 +24,16 @@
 //!   (the closest pair and its signed distance: penetration depth, or clearance) and the certified segment checks
 //!   [`CollisionWorld::motion_free`] / [`CollisionWorld::first_collision_on_motion`]
 //!   (clearance stepping with configuration-dependent motion bounds, below);
-//!   [`CollisionWorld::thread_work`] counts the state checks and certified-search
-//!   evaluations made on the calling thread ([`CheckWork`]), a load-independent measure of a
-//!   planner's checking work.
+//!   [`CollisionWorld::thread_work`] counts the state checks, certified-search
+//!   evaluations and screened configurations made on the calling thread ([`CheckWork`]), a
+//!   load-independent measure of a planner's checking work.
+//! - The batched screen ([`CollisionWorld::motion_free_sampled`], [`CollisionWorld::all_free`]):
+//!   eight configurations at once in `f32` vector lanes (AVX2 chosen at run time), the same
+//!   model and tests as `is_free` with every sphere grown by [`world::SCREEN_MARGIN`], so a
+//!   screened-free configuration is free. *Sampled, not certified*: a planner searches with it
+//!   and certifies what it returns with `motion_free` (evade-planner's screening). Written by
+//!   hand, like VAMP's (no maintained crate vectorises forward kinematics and sphere tests
+//!   across configurations); `std::simd` is not stable.
 //! - [`validate`]: a brute-force dense validator written separately (exact distances,
 //!   tiny steps) to check the fast checker and every planned path.
 //! - [`moveit`]: MoveIt `PlanningScene` YAML to scene objects and allowed contacts.

@@ -18,7 +18,16 @@
 //!   and the narrowest clearance it reached ([`SearchDiagnosis`]), in [`PlanError`]'s
 //!   message and as data.
 //! - [`Simplifier`]: greedy and random shortcutting and corner tightening, each change
-//!   re-validated with the certified motion check.
+//!   re-validated with the world's motion check.
+//! - **Screening** ([`PlannerConfig::screen`], on by default): [`plan`] searches and
+//!   simplifies against the world's sampled screen ([`MotionValidator::screen_motion`]; for a
+//!   collision world eight configurations at a time in vector lanes, every 0.02 rad), then
+//!   certifies the simplified path segment by segment with the certified check. A segment the
+//!   certificate refuses (the screen stepped over a sliver) is replaced by a certified search
+//!   between its ends; if that fails, the problem is planned again certified. The path
+//!   returned is certified either way; [`PlanStats`] says what it cost (`certify_us`,
+//!   `screen_repairs`, `screen_fallback`). [`PlannerConfig::race`] races two seeds on two
+//!   cores once a search needs more than 64 iterations.
 //! - [`TimeParameterization`]: joint velocity/acceleration limits → a [`Trajectory`] sampled
 //!   at a fixed rate (500 Hz by default) that follows the path exactly.
 //! - [`plan`]: the pipeline (goal set from a joint vector or a TCP pose, joint unwrapping,
@@ -51,14 +60,17 @@
 //! feasibility-first; the simplifier makes paths short, not optimal).
 //!
 //! Key design decision: the planner is hand-written rather than bound to OMPL (C++, no Rust
-//! crate) because its hot loop — nearest neighbour over a flat `Vec<[f64; 6]>`, one certified
-//! segment check per tree edge (the collision world's clearance-stepping check costs about
-//! as much as sampling an edge every few centiradians, so in open scenes nothing is gained
-//! by checking lazily; a search still unsolved after 100 samples — a narrow passage, where
-//! most edges end in dead branches — switches to lazy edges certified on candidate paths),
-//! no allocation per iteration — *is* the product: the planner's own overhead is a
-//! few microseconds per problem, so the time goes to collision checks, which a generic
-//! framework's virtual calls and allocations would add to. Time parameterisation stops at
+//! crate) because its hot loop — nearest neighbour over the tree's nodes by coordinate
+//! (eight at a time in vector lanes), one screened (or, without screening, certified)
+//! segment check per tree edge (a search still unsolved after 100 samples — a narrow
+//! passage, where most edges end in dead branches — switches to short lazy edges checked at
+//! a few states and checked in full on candidate paths), no allocation per iteration — *is*
+//! the product: the planner's own overhead is a few microseconds per problem, so the time
+//! goes to collision checks, which a generic framework's virtual calls and allocations would
+//! add to. Screening first and certifying once is where the time goes down: a certified
+//! segment check costs one clearance evaluation per interval it proves free (many next to
+//! the obstacles a grasp pose touches), and the search and the simplifier ask about hundreds
+//! of segments they then throw away; the returned path has a handful. Time parameterisation stops at
 //! waypoints (rest-to-rest synchronised trapezoids per segment) rather than blending,
 //! because a blend would leave the certified segments.
 //!

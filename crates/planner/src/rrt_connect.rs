@@ -8,9 +8,10 @@
 //! straight segment from the start to each goal (closest first) is tried: most tabletop
 //! problems are solved there.
 //!
-//! Edges are certified when they are added: the [`MotionValidator`] of a collision world
-//! steps along the segment by the clearance it finds, which costs about as much as sampling
-//! the edge at a few centiradians and proves the whole edge free. With a finite
+//! Edges are checked by the world's [`MotionValidator`] when they are added: certified
+//! when the world is a collision world (it steps along the segment by the clearance it
+//! finds), screened when [`crate::plan`] screens (the world's batched sampled check; `plan`
+//! then certifies the path it returns). With a finite
 //! [`RrtConnect::resolution`] the older lazy scheme is used instead: while growing, a tree
 //! edge is only checked at states that far apart; when the trees meet, every edge on the
 //! candidate path that is not yet certified goes through the certified check, and an edge

@@ -15,9 +15,11 @@
 //!    subdivision so the waypoint count does not grow), when both new segments are valid.
 //! 4. Greedy reduction again.
 //!
-//! Every segment of the result was certified when it was introduced (or is a piece of a
-//! certified segment), so the result needs no second pass; the tests re-check every result
-//! with the dense brute-force validator of `evade-geometry`. With a finite
+//! Every segment of the result passed the world's motion check when it was introduced (or
+//! is a piece of a segment that did), so with a certifying world the result needs no second
+//! pass; the tests re-check every result with the dense brute-force validator of
+//! `evade-geometry`. Under screening ([`crate::PlannerConfig::screen`]) the checks are the
+//! world's sampled screen, and [`crate::plan`] certifies the result afterwards. With a finite
 //! [`Simplifier::resolution`], candidates are first checked at states that far apart before
 //! the certified check runs; by default the certified check alone decides (it rejects a
 //! colliding candidate as fast as sampling would).
