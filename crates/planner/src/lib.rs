@@ -21,7 +21,7 @@
 //!   re-validated with the world's motion check.
 //! - **Screening** ([`PlannerConfig::screen`], on by default): [`plan`] searches and
 //!   simplifies against the world's sampled screen ([`MotionValidator::screen_motion`]; for a
-//!   collision world eight configurations at a time in vector lanes, every 0.02 rad), then
+//!   collision world eight configurations at a time in vector lanes, every 0.05 rad), then
 //!   certifies the simplified path segment by segment with the certified check. A segment the
 //!   certificate refuses (the screen stepped over a sliver) is replaced by a certified search
 //!   between its ends; if that fails, the problem is planned again certified. The path
