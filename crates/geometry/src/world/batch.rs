@@ -518,7 +518,11 @@ impl CollisionWorld {
     /// lane by lane, with the screen's margin).
     /// `scratch` holds at least one entry per link and per sphere.
     #[inline(always)]
-    fn any_hit8(&self, q: &[[f64; LANES]; 6], scratch: &mut Scratch) -> bool {
+    ///
+    /// With `skip_base` the links on the base frame (which no joint moves, so that their
+    /// contacts with objects are the same in every configuration) are not tested against
+    /// objects: a caller that has tested them once in the same world.
+    fn any_hit8(&self, q: &[[f64; LANES]; 6], scratch: &mut Scratch, skip_base: bool) -> bool {
         let Scratch {
             frames,
             turned,
@@ -526,7 +530,7 @@ impl CollisionWorld {
             spheres,
         } = scratch;
         self.frames8(q, frames, turned);
-        self.any_hit8_in(frames, links, spheres)
+        self.any_hit8_in(frames, links, spheres, skip_base)
     }
 
     /// The spheres of link `l` posed into `spheres` (once per batch: bit `l` of `done`).
@@ -546,7 +550,13 @@ impl CollisionWorld {
     }
 
     #[inline(always)]
-    fn any_hit8_in(&self, frames: &[Frame8; 7], centers: &mut [P8], spheres: &mut [P8]) -> bool {
+    fn any_hit8_in(
+        &self,
+        frames: &[Frame8; 7],
+        centers: &mut [P8],
+        spheres: &mut [P8],
+        skip_base: bool,
+    ) -> bool {
         let b = &self.lanes;
         let pad = self.padding as f32;
         let mut posed = 0u64;
@@ -557,7 +567,7 @@ impl CollisionWorld {
                 frame_centers[f] = frames[f].apply(&b.frame_center[f]);
             }
         }
-        for f in 0..7 {
+        for f in usize::from(skip_base)..7 {
             let links = &b.frame_links[f];
             if links.is_empty() {
                 continue;
@@ -676,7 +686,7 @@ impl CollisionWorld {
                     qi[k] = a[i] + (b[i] - a[i]) * t;
                 }
             }
-            if self.any_hit8(&q, scratch) {
+            if self.any_hit8(&q, scratch, j > 0) {
                 return false;
             }
         }
@@ -685,7 +695,7 @@ impl CollisionWorld {
 
     #[inline(always)]
     fn batch_kernel(&self, qs: &[Joints], scratch: &mut Scratch) -> bool {
-        for chunk in qs.chunks(LANES) {
+        for (j, chunk) in qs.chunks(LANES).enumerate() {
             let mut q = [[0.0; LANES]; 6];
             for k in 0..LANES {
                 let c = &chunk[k.min(chunk.len() - 1)];
@@ -693,7 +703,7 @@ impl CollisionWorld {
                     qi[k] = c[i];
                 }
             }
-            if self.any_hit8(&q, scratch) {
+            if self.any_hit8(&q, scratch, j > 0) {
                 return false;
             }
         }
