@@ -23,6 +23,9 @@ pub fn apply<'a>(
         }
         Ok(())
     }
+    if let Some(v) = value("--balanced") {
+        config.rrt.balanced = v.parse()?;
+    }
     if let Some(v) = value("--race") {
         config.race = v.parse()?;
     }
