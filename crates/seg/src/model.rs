@@ -115,7 +115,11 @@ pub(crate) const RGB_STD: [f32; 3] = [0.229, 0.224, 0.225];
 pub const DEPTH_MEAN: f32 = 1.6;
 /// See [`DEPTH_MEAN`].
 pub const DEPTH_STD: f32 = 0.5;
-const BN_EPS: f64 = 1e-5;
+/// BatchNorm's ε.
+pub(crate) const BN_EPS: f64 = 1e-5;
+/// BatchNorm's running-average momentum: a training step moves the running statistics this
+/// share of the way to the batch's.
+pub(crate) const BN_MOMENTUM: f64 = 0.1;
 
 /// One depth reading (metres) as the network reads it: `(d − DEPTH_MEAN) / DEPTH_STD`, a
 /// missing one (`≤ 0`, non-finite) 0.
@@ -230,7 +234,7 @@ pub fn conv_bn(
             eps: BN_EPS,
             remove_mean: true,
             affine: true,
-            momentum: 0.1,
+            momentum: BN_MOMENTUM,
         };
         let bn = candle_nn::batch_norm(c_out, bn_cfg, vb.pp("bn"))?;
         Ok(ConvBn { conv, bn: Some(bn) })

@@ -29,7 +29,7 @@ use crate::image::{
     read_depth, read_labelled, resize_depth_area, resize_labels_nearest, resize_rgb_area,
 };
 use crate::init::SeededVars;
-use crate::model::{DeepLabV3Plus, ModelConfig, fold_batch_norms};
+use crate::model::{BN_EPS, BN_MOMENTUM, DeepLabV3Plus, ModelConfig, fold_batch_norms};
 use crate::photometric::Photometric;
 use crate::weights::{self, PROGRESS_KEY};
 
@@ -477,30 +477,191 @@ impl Trainer {
     ) -> Result<Self, SegError> {
         let file = weights::read(path)?;
         checkpoint_progress(path, &file)?;
-        let bad = |reason: &str| SegError::BadWeights {
-            what: path.display().to_string(),
-            reason: reason.into(),
-        };
-        if file.config.depth && !shape.depth {
-            return Err(bad("a depth network cannot be fine-tuned without depth"));
-        }
-        if shape.output_stride > file.config.output_stride {
-            return Err(bad(&format!(
-                "a network of output stride {} cannot be fine-tuned to output stride {}",
-                file.config.output_stride, shape.output_stride
-            )));
-        }
-        let config = ModelConfig {
-            input_width: shape.input.0,
-            input_height: shape.input.1,
-            depth: shape.depth,
-            output_stride: shape.output_stride,
-            ..file.config.clone()
-        };
-        config.validate().map_err(|e| bad(&e))?;
+        let config = fine_tuned_config(path, &file, shape)?;
         let mut trainer = Self::new(&config, options)?;
         trainer.load_vars(path, &file)?;
         Ok(trainer)
+    }
+
+    /// Starts a new run, as [`Trainer::init_from`] does, from *exported* weights (BatchNorm
+    /// folded into the convolutions and stored as f16, as the shipped
+    /// `deeplab_r18.safetensors` is), for when the run's checkpoint is gone. In inference the
+    /// trainer's network computes what the file does; in training it starts from there too.
+    ///
+    /// Folding dropped the BatchNorm statistics, which training's batch statistics replace:
+    /// each folded convolution `w·x + b` becomes the convolution `w·x` and a BatchNorm with the
+    /// mean `μ` and variance `σ²` of `w·x` over `calibration` (training frames, un-augmented),
+    /// `γ = √(σ² + ε)` and `β = b + μ`. That is `w·x + b` in inference whatever `μ` and `σ²`
+    /// are, and in training on a batch whose statistics are `μ` and `σ²`; folding it gives
+    /// back `w` and `b`. A layer's statistics depend on the layers before it, so they are
+    /// measured in rounds of one training-mode pass over `calibration` each (a round's batch
+    /// statistics are read back from the running averages, zeroed before the pass; the
+    /// running variance's n/(n−1) is measured once with the batch taken twice), until no
+    /// mean moves by more than 1e-4 of its channel's spread, at most one round per BatchNorm
+    /// (enough for the deepest chain). A stride-2 stage added by `shape` keeps its
+    /// initialisation, as with [`Trainer::init_from`].
+    pub fn init_from_exported(
+        path: &Path,
+        shape: InitShape,
+        options: &TrainOptions,
+        calibration: &[Sample],
+    ) -> Result<Self, SegError> {
+        let file = weights::read(path)?;
+        let bad = |reason: String| SegError::BadWeights {
+            what: path.display().to_string(),
+            reason,
+        };
+        if !is_exported(&file) {
+            return Err(bad(
+                "not exported weights (no folded `….conv.bias`, or BatchNorm tensors present); \
+                 a training checkpoint is fine-tuned with `init_from`"
+                    .into(),
+            ));
+        }
+        if calibration.is_empty() {
+            return Err(SegError::BadInput(
+                "unfolding exported weights needs at least one calibration frame".into(),
+            ));
+        }
+        let config = fine_tuned_config(path, &file, shape)?;
+        let mut trainer = Self::new(&config, options)?;
+        // The unfolded tensors: BatchNorm as the identity plus the folded bias (exact in
+        // inference), calibrated below for training.
+        let mut unfolded = file.tensors.clone();
+        let mut norms = Vec::new();
+        for (name, var) in trainer.vars()? {
+            let Some(prefix) = name.strip_suffix(".bn.weight") else {
+                continue;
+            };
+            let Some(bias) = file.tensors.get(&format!("{prefix}.conv.bias")) else {
+                continue; // load_vars names it missing, or it is a new stride-2 stage's
+            };
+            let dims = var.dims().to_vec();
+            let ones = Tensor::ones(dims.as_slice(), DType::F32, &Device::Cpu)?;
+            unfolded.insert(format!("{prefix}.bn.weight"), ones.clone());
+            unfolded.insert(format!("{prefix}.bn.bias"), bias.clone());
+            unfolded.insert(format!("{prefix}.bn.running_mean"), ones.zeros_like()?);
+            unfolded.insert(
+                format!("{prefix}.bn.running_var"),
+                (ones * (1.0 - BN_EPS))?,
+            );
+            norms.push((prefix.to_string(), bias.clone()));
+        }
+        let file = weights::WeightFile {
+            config: file.config,
+            tensors: unfolded,
+            metadata: HashMap::new(),
+        };
+        trainer.load_vars(path, &file)?;
+        let (rounds, change) = trainer.calibrate_batch_norms(&norms, calibration)?;
+        tracing::info!(
+            weights = %path.display(),
+            batch_norms = norms.len(),
+            frames = calibration.len(),
+            rounds,
+            change,
+            "exported weights unfolded"
+        );
+        Ok(trainer)
+    }
+
+    /// The calibration of [`Trainer::init_from_exported`]: `norms` are the BatchNorms
+    /// (`prefix`, folded bias). Returns the rounds run and the last round's largest change of
+    /// a mean, in units of its channel's spread.
+    fn calibrate_batch_norms(
+        &self,
+        norms: &[(String, Tensor)],
+        calibration: &[Sample],
+    ) -> Result<(usize, f64), SegError> {
+        let (w, h) = (self.config.input_width, self.config.input_height);
+        let rgb: Vec<u8> = calibration
+            .iter()
+            .flat_map(|c| c.rgb.iter().copied())
+            .collect();
+        let depth: Vec<f32> = calibration
+            .iter()
+            .flat_map(|c| c.depth.iter().copied())
+            .collect();
+        let xs = self.input(rgb, &depth, (calibration.len(), h, w))?;
+        let vars: HashMap<String, Var> = self.vars()?.into_iter().collect();
+        let var = |prefix: &str, what: &str| -> Result<Var, SegError> {
+            vars.get(&format!("{prefix}.bn.{what}"))
+                .cloned()
+                .ok_or_else(|| SegError::Internal(format!("no variable `{prefix}.bn.{what}`")))
+        };
+        // One training-mode pass: every BatchNorm's batch mean and (candle's) unbiased batch
+        // variance, read back from running averages zeroed before it.
+        let measure = |xs: &Tensor| -> Result<Vec<(Tensor, Tensor)>, SegError> {
+            for (prefix, _) in norms {
+                for what in ["running_mean", "running_var"] {
+                    let v = var(prefix, what)?;
+                    v.set(&v.as_tensor().zeros_like()?)?;
+                }
+            }
+            drop(self.model.forward_t(xs, true)?);
+            norms
+                .iter()
+                .map(|(prefix, _)| {
+                    let mean = (var(prefix, "running_mean")?.as_tensor() / BN_MOMENTUM)?;
+                    let variance = (var(prefix, "running_var")?.as_tensor() / BN_MOMENTUM)?;
+                    Ok((mean, variance))
+                })
+                .collect()
+        };
+        let sum = |t: &Tensor| -> Result<f64, SegError> {
+            Ok(f64::from(t.sum_all()?.to_scalar::<f32>()?))
+        };
+        // Training normalises by the biased variance v, the running average gets v·n/(n−1)
+        // (n values per channel: the batch times the layer's height and width). n is a
+        // layer's shape, so it is measured once: the batch twice over has the same
+        // statistics at every layer and twice the values, and r₁ = v·n/(n−1),
+        // r₂ = v·2n/(2n−1) give v = r₁·r₂/(2r₁ − r₂).
+        let mut measured = measure(&xs)?;
+        let doubled = measure(&Tensor::cat(&[&xs, &xs], 0)?)?;
+        let biased: Vec<f64> = measured
+            .iter()
+            .zip(&doubled)
+            .map(|((_, r1), (_, r2))| {
+                let (s1, s2) = (sum(r1)?, sum(r2)?);
+                Ok(if s1 > 0.0 && 2.0 * s1 > s2 {
+                    s2 / (2.0 * s1 - s2)
+                } else {
+                    1.0
+                })
+            })
+            .collect::<Result<_, SegError>>()?;
+        let mut previous: Vec<Option<Tensor>> = vec![None; norms.len()];
+        let mut change = f64::INFINITY;
+        for round in 1..=norms.len() + 1 {
+            if round > 1 {
+                measured = measure(&xs)?;
+            }
+            change = 0.0;
+            for (i, ((prefix, bias), (mean, unbiased))) in
+                norms.iter().zip(&measured).enumerate()
+            {
+                let variance = (unbiased * biased[i])?;
+                let spread = (&variance + BN_EPS)?.sqrt()?;
+                var(prefix, "running_mean")?.set(mean)?;
+                var(prefix, "running_var")?.set(&variance)?;
+                var(prefix, "weight")?.set(&spread)?;
+                var(prefix, "bias")?.set(&(bias + mean)?)?;
+                let moved = match &previous[i] {
+                    Some(p) => f64::from(
+                        ((mean - p)?.abs()? / &spread)?
+                            .max_all()?
+                            .to_scalar::<f32>()?,
+                    ),
+                    None => f64::INFINITY,
+                };
+                change = change.max(moved);
+                previous[i] = Some(mean.clone());
+            }
+            if change < 1e-4 {
+                return Ok((round, change));
+            }
+        }
+        Ok((norms.len() + 1, change))
     }
 
     /// Sets every variable from a checkpoint's tensors (same names and shapes).
@@ -767,6 +928,47 @@ const STEM_WEIGHT: &str = "encoder.stem.conv.weight";
 /// Key prefix of the [`crate::model::Refine`] stage's tensors.
 const REFINE_PREFIX: &str = "refine.";
 
+/// The network a fine-tuning run builds from `file`'s (see [`InitShape`]).
+fn fine_tuned_config(
+    path: &Path,
+    file: &weights::WeightFile,
+    shape: InitShape,
+) -> Result<ModelConfig, SegError> {
+    let bad = |reason: &str| SegError::BadWeights {
+        what: path.display().to_string(),
+        reason: reason.into(),
+    };
+    if file.config.depth && !shape.depth {
+        return Err(bad("a depth network cannot be fine-tuned without depth"));
+    }
+    if shape.output_stride > file.config.output_stride {
+        return Err(bad(&format!(
+            "a network of output stride {} cannot be fine-tuned to output stride {}",
+            file.config.output_stride, shape.output_stride
+        )));
+    }
+    let config = ModelConfig {
+        input_width: shape.input.0,
+        input_height: shape.input.1,
+        depth: shape.depth,
+        output_stride: shape.output_stride,
+        ..file.config.clone()
+    };
+    config.validate().map_err(|e| bad(&e))?;
+    Ok(config)
+}
+
+/// Whether a weight file holds exported weights (BatchNorm folded into the convolutions, as
+/// [`Trainer::export`] writes) rather than a training checkpoint's.
+pub fn is_exported(file: &weights::WeightFile) -> bool {
+    file.tensors.keys().any(|k| k.ends_with(".conv.bias"))
+        && !file.tensors.keys().any(|k| k.contains(".bn."))
+}
+
+/// Frames of the training split that calibrate exported weights' BatchNorm statistics
+/// ([`Trainer::init_from_exported`]).
+pub const CALIBRATION_FRAMES: usize = 16;
+
 /// The training progress stored in a checkpoint's metadata.
 fn checkpoint_progress(path: &Path, file: &weights::WeightFile) -> Result<Progress, SegError> {
     let bad = |reason: String| SegError::BadWeights {
@@ -841,6 +1043,16 @@ pub struct TrainSummary {
 pub fn run(job: &TrainRun) -> Result<TrainSummary, SegError> {
     let mut trainer = match (&job.resume, &job.init) {
         (Some(path), _) => Trainer::resume(path, Some(job.options.epochs))?,
+        (None, Some(path)) if is_exported(&weights::read(path)?) => {
+            // Exported weights: their BatchNorm statistics come from training frames.
+            let shape = InitShape::of(&job.config);
+            let config = fine_tuned_config(path, &weights::read(path)?, shape)?;
+            let frames = list_frames(&job.data)?;
+            let train = split_frames(&frames, Split::Train, job.options.seed);
+            let n = train.len().min(CALIBRATION_FRAMES);
+            let calibration = load_samples(&train[..n], &config)?;
+            Trainer::init_from_exported(path, shape, &job.options, &calibration)?
+        }
         (None, Some(path)) => Trainer::init_from(path, InitShape::of(&job.config), &job.options)?,
         (None, None) => Trainer::new(&job.config, &job.options)?,
     };
@@ -1139,6 +1351,124 @@ mod tests {
         let exported = dir.join("w.safetensors");
         trainer.export(&exported, &HashMap::new()).unwrap();
         assert!(Trainer::init_from(&exported, shape((32, 32), false, 4), &fine).is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn exported_weights_unfold_to_the_network_they_hold() {
+        let config = tiny_config();
+        let options = TrainOptions {
+            epochs: 2,
+            batch: 2,
+            lr: 0.05,
+            augment: false,
+            ..TrainOptions::default()
+        };
+        let samples: Vec<Sample> = (0..4)
+            .map(|i| Sample {
+                frame_dir: PathBuf::new(),
+                depth: Vec::new(),
+                rgb: (0..32 * 32 * 3)
+                    .map(|v| ((v * (i + 3) + 17 * i) % 251) as u8)
+                    .collect(),
+                labels: (0..32 * 32).map(|v| ((v / 32 + v % 7 + i) % 3) as u8).collect(),
+            })
+            .collect();
+        // Trained for two epochs, so that its BatchNorms hold statistics and affine terms far
+        // from their initial ones.
+        let mut trainer = Trainer::new(&config, &options).unwrap();
+        let w = median_frequency_weights(&samples, 3);
+        for _ in 0..2 {
+            trainer.train_epoch(&samples, &w, |_, _, _| {}).unwrap();
+        }
+        let dir = std::env::temp_dir().join(format!("evade-seg-unfold-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let exported = dir.join("w.safetensors");
+        trainer.export(&exported, &HashMap::new()).unwrap();
+        let ckpt = dir.join("c.ckpt.safetensors");
+        trainer.save_checkpoint(&ckpt).unwrap();
+        let file = weights::read(&exported).unwrap();
+        assert!(is_exported(&file));
+        assert!(!is_exported(&weights::read(&ckpt).unwrap()));
+        let folded = DeepLabV3Plus::new(
+            &config,
+            candle_nn::VarBuilder::from_tensors(file.tensors.clone(), DType::F32, &Device::Cpu),
+        )
+        .unwrap();
+
+        let shape = InitShape::of(&config);
+        let fine = TrainOptions {
+            lr: 0.001,
+            ..options.clone()
+        };
+        let tuned = Trainer::init_from_exported(&exported, shape, &fine, &samples).unwrap();
+        assert_eq!(tuned.progress().epochs_done, 0);
+        let rgb: Vec<u8> = samples.iter().flat_map(|s| s.rgb.iter().copied()).collect();
+        let xs = tuned.input(rgb, &[], (4, 32, 32)).unwrap();
+        let max_diff = |a: &Tensor, b: &Tensor| -> f32 {
+            (a - b)
+                .unwrap()
+                .abs()
+                .unwrap()
+                .max_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap()
+        };
+        let reference = folded.forward_t(&xs, false).unwrap();
+        let scale = reference
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
+        assert!(scale > 0.1, "{scale}");
+        // Inference: the file's network.
+        let eval = tuned.model.forward_t(&xs, false).unwrap();
+        let d = max_diff(&eval, &reference);
+        assert!(d < 1e-4 * scale, "inference differs by {d} (scale {scale})");
+        // Exported again, the same weights (up to f16 rounding). (Before any training-mode
+        // pass: that moves the running averages.)
+        let again = dir.join("again.safetensors");
+        tuned.export(&again, &HashMap::new()).unwrap();
+        let again = weights::read(&again).unwrap();
+        assert_eq!(again.tensors.len(), file.tensors.len());
+        for (name, t) in &file.tensors {
+            let m = t.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            let d = max_diff(t, &again.tensors[name]);
+            assert!(d <= 2e-3 * m.max(1e-3), "{name}: {d} of {m}");
+        }
+        // Training mode on the calibration frames: the same network too (the statistics
+        // are what the batch has). With BatchNorm left at γ = 1 it is not.
+        let train = tuned.model.forward_t(&xs, true).unwrap();
+        let d = max_diff(&train, &reference);
+        assert!(d < 2e-3 * scale, "training mode differs by {d} (scale {scale})");
+        let mut uncalibrated = file.tensors.clone();
+        for (name, var) in tuned.vars().unwrap() {
+            if let Some(prefix) = name.strip_suffix(".bn.weight") {
+                let ones = var.as_tensor().ones_like().unwrap();
+                uncalibrated.insert(name.clone(), ones.clone());
+                let bias = file.tensors[&format!("{prefix}.conv.bias")].clone();
+                uncalibrated.insert(format!("{prefix}.bn.bias"), bias);
+                uncalibrated.insert(format!("{prefix}.bn.running_mean"), ones.zeros_like().unwrap());
+                uncalibrated.insert(format!("{prefix}.bn.running_var"), ones);
+            }
+        }
+        let mut plain = Trainer::new(&config, &fine).unwrap();
+        let plain_file = weights::WeightFile {
+            config: config.clone(),
+            tensors: uncalibrated,
+            metadata: HashMap::new(),
+        };
+        plain.load_vars(&exported, &plain_file).unwrap();
+        let d = max_diff(&plain.model.forward_t(&xs, true).unwrap(), &reference);
+        assert!(d > 1e-2 * scale, "uncalibrated training mode differs by only {d}");
+        // A checkpoint is no exported file, an exported file no checkpoint, and no frames
+        // calibrate nothing.
+        assert!(Trainer::init_from_exported(&ckpt, shape, &fine, &samples).is_err());
+        assert!(Trainer::init_from(&exported, shape, &fine).is_err());
+        assert!(Trainer::init_from_exported(&exported, shape, &fine, &[]).is_err());
         std::fs::remove_dir_all(&dir).ok();
     }
 

@@ -55,6 +55,12 @@ pub struct DemoArgs {
     /// Skip the CNN: classify pixels by the seed's colour search (geometry does the rest).
     #[arg(long)]
     pub no_cnn: bool,
+    /// Perception configuration (JSON, or TOML for a `.toml` file; missing fields take their
+    /// defaults), as `evade perceive --config` reads it: e.g. the known objects (`known`:
+    /// name, class id, shape, size, colour model), which the colour recogniser and the CNN's
+    /// size check of every scene then use.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Render 1920×1080 frames instead of 960×540.
     #[arg(long)]
     pub full_resolution: bool,
@@ -104,6 +110,11 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
         ..MotionConfig::default()
     };
     motion.validate()?;
+    // A wrong configuration is refused before anything starts.
+    let perception = match &args.config {
+        Some(path) => PerceptionConfig::load(path).context("--config")?,
+        None => PerceptionConfig::default(),
+    };
     let viewer = crate::recording::Targets::default()
         .with_viewer(args.spawn, args.connect.as_deref())?
         .viewer;
@@ -231,6 +242,7 @@ pub fn demo(args: &DemoArgs) -> Result<ExitCode> {
             dynamic,
             &camera,
             segmenter.as_ref(),
+            &perception,
             &motion,
             args.seed,
             &mut live_latency,
@@ -453,6 +465,7 @@ fn run_scene(
     dynamic: Dynamic,
     camera: &CameraInfo,
     segmenter: Option<&Segmenter>,
+    perception: &PerceptionConfig,
     motion: &MotionConfig,
     seed: u64,
     live_latency: &mut Vec<String>,
@@ -491,7 +504,7 @@ fn run_scene(
         &body,
         &static_cell,
         segmenter,
-        &PerceptionConfig::default(),
+        perception,
     )?;
     let t_plan = Instant::now();
     let scene =
@@ -608,6 +621,7 @@ fn run_scene(
             &body,
             motion,
             segmenter,
+            perception,
             camera,
             (&planned.trajectory, &planned.plan.path.waypoints),
             &mut notes,
@@ -927,6 +941,7 @@ fn live_execute(
     body: &RobotBody,
     motion: &MotionConfig,
     segmenter: Option<&Segmenter>,
+    perception: &PerceptionConfig,
     camera: &CameraInfo,
     first: (&evade_planner::Trajectory, &[Joints]),
     notes: &mut Vec<String>,
@@ -958,7 +973,6 @@ fn live_execute(
     let reader = evade_live::history::rtde_joint_reader(endpoints.rtde)?;
     let mut source = SimCamera::start(cell.clone(), script, camera_config, clock.origin(), reader)
         .map_err(|e| anyhow!("sim camera: {e}"))?;
-    let perception = PerceptionConfig::default();
     let method = servoj_method();
     let execute = ExecuteOptions::default();
     let inputs = evade_live::LiveInputs {
@@ -966,7 +980,7 @@ fn live_execute(
         arm,
         body,
         motion,
-        perception: &perception,
+        perception,
         segmenter,
         method: &method,
         execute: &execute,

@@ -200,6 +200,25 @@ pub struct PerceptionSettings {
     pub self_padding: f64,
     /// Voxel size, m.
     pub voxel_size: f64,
+    /// The known objects (`[[perception.known]]`, each as in the `known` list of `evade
+    /// perceive --config`: name, class id, shape, nominal size and tolerance, colour model),
+    /// which the colour recogniser and the CNN's size check use. Absent: the seed's two
+    /// cylinders (obj1 orange, obj2 from red to mahogany); an empty list knows no object.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub known: Option<Vec<evade_vision::known::KnownObject>>,
+}
+
+impl PerceptionSettings {
+    /// The perception pipeline's configuration: these settings over the defaults.
+    pub fn to_config(&self) -> PerceptionConfig {
+        let defaults = PerceptionConfig::default();
+        PerceptionConfig {
+            self_padding: self.self_padding,
+            voxel_size: self.voxel_size,
+            known: self.known.clone().unwrap_or(defaults.known.clone()),
+            ..defaults
+        }
+    }
 }
 
 /// `[task]`.
@@ -243,6 +262,7 @@ impl Default for RunConfig {
                 recogniser: Recogniser::Cnn,
                 self_padding: 0.02,
                 voxel_size: 0.01,
+                known: Some(evade_vision::seed_known_objects()),
             },
             motion: MotionConfig::default(),
             task: TaskConfig::default(),
@@ -306,6 +326,10 @@ impl RunConfig {
                 self.camera.rate_hz
             );
         }
+        self.perception
+            .to_config()
+            .validate()
+            .context("[perception]")?;
         for entry in &self.camera.script {
             entry.to_scripted().context("camera.script")?;
         }
@@ -408,11 +432,7 @@ fn replay_decisions(config: &RunConfig, cell: &Scene, body: &RobotBody) -> Resul
             "--replay-decisions replays a recorded run: give --frames FILE.mcap (got `{source}`)"
         );
     }
-    let perception = PerceptionConfig {
-        self_padding: config.perception.self_padding,
-        voxel_size: config.perception.voxel_size,
-        ..PerceptionConfig::default()
-    };
+    let perception = config.perception.to_config();
     let live = config.live.to_config(false);
     let replay = evade_live::replay::replay_decisions(
         Path::new(source),
@@ -650,11 +670,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         }
         Recogniser::Colour => None,
     };
-    let perception_config = PerceptionConfig {
-        self_padding: config.perception.self_padding,
-        voxel_size: config.perception.voxel_size,
-        ..PerceptionConfig::default()
-    };
+    let perception_config = config.perception.to_config();
     let clock = evade_live::Clock::start();
     let script = run_script(scene_script, &config.camera.script)?;
     let mut source = frame_source(

@@ -98,7 +98,10 @@ pub struct TrainArgs {
     #[arg(long)]
     pub resume: Option<PathBuf>,
     /// Start a new run (these options and --input, a fresh schedule) from this checkpoint's
-    /// network: fine-tuning. The network's width is the checkpoint's.
+    /// network: fine-tuning. The network's width is the checkpoint's. Exported weights (e.g.
+    /// the shipped `crates/seg/weights/deeplab_r18.safetensors`, BatchNorm folded) work too:
+    /// their BatchNorm statistics are measured again on 16 training frames
+    /// (`Trainer::init_from_exported`).
     #[arg(long, conflicts_with = "resume")]
     pub init: Option<PathBuf>,
     /// Class weights of the loss: median (median-frequency, the seed's), sqrt (its square
