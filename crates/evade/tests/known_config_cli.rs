@@ -1,9 +1,11 @@
 //! The known objects are configuration in the live system too: `evade run` reads
 //! `[[perception.known]]` from its TOML and `evade demo` a perception configuration
 //! (`--config`, as `evade perceive --config`), and the colour recogniser uses what they say.
-//! Validation scene 2 holds the seed's orange obj1 and red obj2; a configuration that paints
-//! obj1 blue must leave the orange cylinder unknown (still an obstacle), and a wrong entry is
-//! refused before anything starts, naming it.
+//! The seed's cell holds the orange obj1 and the red obj2; a configuration that paints obj1
+//! blue must leave the orange cylinder unknown (still an obstacle), and a wrong entry is
+//! refused before anything starts, naming it. The goal is a short base rotation from the
+//! start: the seed's goal lies so near the cylinders that an unknown one's shadow (hidden
+//! space behind it) covers it.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -14,6 +16,9 @@ fn evade() -> Command {
     Command::new(env!("CARGO_BIN_EXE_evade"))
 }
 
+/// The seed cell's start, the base turned by 0.1 rad.
+const NEAR_GOAL: [f64; 6] = [-0.878, -1.384, 1.895, -2.082, -1.571, 0.592];
+
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("evade-known-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -21,7 +26,8 @@ fn temp(name: &str) -> PathBuf {
     dir
 }
 
-/// The known-object list of the default run configuration, with `edit` applied.
+/// The default run configuration on the seed cell with the near goal, the colour recogniser,
+/// and its known-object list with `edit` applied.
 fn run_config(dir: &Path, name: &str, edit: impl FnOnce(&mut Vec<toml::Value>)) -> PathBuf {
     let out = evade()
         .args(["config", "--print-default"])
@@ -30,6 +36,14 @@ fn run_config(dir: &Path, name: &str, edit: impl FnOnce(&mut Vec<toml::Value>)) 
     assert!(out.status.success());
     let mut config: toml::Table = toml::from_str(&String::from_utf8(out.stdout).unwrap())
         .expect("the default configuration is TOML");
+    config["cell"]
+        .as_table_mut()
+        .unwrap()
+        .insert("scene".into(), "seed-cell".into());
+    config["task"].as_table_mut().unwrap().insert(
+        "goal".into(),
+        toml::Value::Array(NEAR_GOAL.iter().map(|&q| q.into()).collect()),
+    );
     let perception = config["perception"].as_table_mut().unwrap();
     perception.insert("recogniser".into(), "colour".into());
     let known = perception
@@ -45,7 +59,7 @@ fn run_config(dir: &Path, name: &str, edit: impl FnOnce(&mut Vec<toml::Value>)) 
 }
 
 /// obj1 painted blue (hue 200–250°) and renamed.
-fn blue_obj1(known: &mut [toml::Value]) {
+fn blue_obj1(known: &mut Vec<toml::Value>) {
     let obj1 = known[0].as_table_mut().unwrap();
     obj1.insert("name".into(), "blue tin".into());
     let colour: toml::Value = toml::from_str::<toml::Table>(
@@ -153,33 +167,55 @@ colour = [{ hue = [345.0, 45.0], saturation = [0.7, 1.0], value = [25.0, 255.0] 
 "#,
     )
     .unwrap();
-    let out_dir = dir.join("report");
+    // The seed cell with the near goal, as a demo scene file.
+    let cell = dir.join("cell.toml");
     let out = evade()
-        .args(["demo", "--no-cnn", "--scenes", "scene2", "--config"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&out_dir)
+        .args(["scene", "seed-cell", "--out"])
+        .arg(&cell)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+    assert!(out.status.success());
+    let mut scene: toml::Table = toml::from_str(&std::fs::read_to_string(&cell).unwrap()).unwrap();
+    scene.insert(
+        "goal".into(),
+        toml::Value::Array(NEAR_GOAL.iter().map(|&q| q.into()).collect()),
     );
-    let summary: Value =
-        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
-    let scene = &summary["scenes"][0];
-    assert_eq!(scene["name"], "scene2", "{summary}");
-    assert_eq!(scene["obstacles_known"], 1, "only obj2 is known: {scene}");
-    assert!(scene["obstacles_unknown"].as_u64().unwrap() >= 1, "{scene}");
-    assert_eq!(scene["collisions"], 0, "{scene}");
+    std::fs::write(&cell, toml::to_string(&scene).unwrap()).unwrap();
+    let demo = |config: Option<&Path>, out_dir: &Path| -> Value {
+        let mut cmd = evade();
+        cmd.args(["demo", "--no-cnn", "--scene"]).arg(&cell);
+        if let Some(c) = config {
+            cmd.arg("--config").arg(c);
+        }
+        let out = cmd.arg("--out").arg(out_dir).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary: Value =
+            serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap())
+                .unwrap();
+        let scene = summary["scenes"][0].clone();
+        assert_eq!(scene["name"], "cell", "{summary}");
+        assert_eq!(scene["collisions"], 0, "{scene}");
+        assert_eq!(scene["executed"], true, "{scene}");
+        scene
+    };
+    let seed = demo(None, &dir.join("seed"));
+    assert_eq!(seed["obstacles_known"], 2, "the seed's two objects: {seed}");
+    let blue = demo(Some(&config), &dir.join("blue"));
+    assert_eq!(blue["obstacles_known"], 1, "only obj2 is known: {blue}");
+    assert!(blue["obstacles_unknown"].as_u64().unwrap() >= 1, "{blue}");
 
     // A wrong configuration is refused before any scene runs.
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[[known]]\nname = \"x\"\nclass_id = 1\nshape = \"box\"\n").unwrap();
     let out = evade()
-        .args(["demo", "--no-cnn", "--scenes", "scene2", "--config"])
+        .args(["demo", "--no-cnn", "--scene"])
+        .arg(&cell)
+        .arg("--config")
         .arg(&bad)
         .arg("--out")
         .arg(dir.join("never"))
