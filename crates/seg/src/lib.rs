@@ -26,7 +26,9 @@
 //! half the brightness, so under random light only size tells them apart),
 //! [`model::DeepLabV3Plus`] (the network, one file read top to bottom),
 //! [`train::Trainer`] / [`train::run`] (the seed's SGD recipe with checkpoints and resume;
-//! colour jitter, flips and [`photometric::Photometric`] blur, sensor noise and JPEG),
+//! colour jitter, flips and [`photometric::Photometric`] blur, sensor noise and JPEG;
+//! fine-tuning from a checkpoint, or from exported weights, whose folded BatchNorms
+//! [`train::Trainer::init_from_exported`] unfolds with statistics measured on training frames),
 //! [`eval::Confusion`] (recall, IoU and the row-normalised confusion matrix of the seed's
 //! table 7).
 //!
