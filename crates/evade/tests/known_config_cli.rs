@@ -59,7 +59,7 @@ fn run_config(dir: &Path, name: &str, edit: impl FnOnce(&mut Vec<toml::Value>)) 
 }
 
 /// obj1 painted blue (hue 200–250°) and renamed.
-fn blue_obj1(known: &mut Vec<toml::Value>) {
+fn blue_obj1(known: &mut [toml::Value]) {
     let obj1 = known[0].as_table_mut().unwrap();
     obj1.insert("name".into(), "blue tin".into());
     let colour: toml::Value = toml::from_str::<toml::Table>(
@@ -111,7 +111,7 @@ fn run_uses_the_configured_known_objects() {
         "{seed_labels:?}"
     );
 
-    let blue = last_json(&dry_run(&run_config(&dir, "blue.toml", blue_obj1)));
+    let blue = last_json(&dry_run(&run_config(&dir, "blue.toml", |k| blue_obj1(k))));
     assert_eq!(blue["obstacles_known"], 1, "{blue}");
     let blue_labels = labels(&blue);
     assert!(
@@ -137,7 +137,11 @@ fn run_uses_the_configured_known_objects() {
         stderr.contains("[perception]") && stderr.contains("known[1] (`obj2`).class_id"),
         "{stderr}"
     );
-    let check = evade().args(["config", "--check"]).arg(&bad).output().unwrap();
+    let check = evade()
+        .args(["config", "--check"])
+        .arg(&bad)
+        .output()
+        .unwrap();
     assert!(!check.status.success());
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -195,8 +199,7 @@ colour = [{ hue = [345.0, 45.0], saturation = [0.7, 1.0], value = [25.0, 255.0] 
             String::from_utf8_lossy(&out.stderr)
         );
         let summary: Value =
-            serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap())
-                .unwrap();
+            serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
         let scene = summary["scenes"][0].clone();
         assert_eq!(scene["name"], "cell", "{summary}");
         assert_eq!(scene["collisions"], 0, "{scene}");
@@ -211,7 +214,11 @@ colour = [{ hue = [345.0, 45.0], saturation = [0.7, 1.0], value = [25.0, 255.0] 
 
     // A wrong configuration is refused before any scene runs.
     let bad = dir.join("bad.toml");
-    std::fs::write(&bad, "[[known]]\nname = \"x\"\nclass_id = 1\nshape = \"box\"\n").unwrap();
+    std::fs::write(
+        &bad,
+        "[[known]]\nname = \"x\"\nclass_id = 1\nshape = \"box\"\n",
+    )
+    .unwrap();
     let out = evade()
         .args(["demo", "--no-cnn", "--scene"])
         .arg(&cell)

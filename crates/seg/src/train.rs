@@ -541,10 +541,7 @@ impl Trainer {
             unfolded.insert(format!("{prefix}.bn.weight"), ones.clone());
             unfolded.insert(format!("{prefix}.bn.bias"), bias.clone());
             unfolded.insert(format!("{prefix}.bn.running_mean"), ones.zeros_like()?);
-            unfolded.insert(
-                format!("{prefix}.bn.running_var"),
-                (ones * (1.0 - BN_EPS))?,
-            );
+            unfolded.insert(format!("{prefix}.bn.running_var"), (ones * (1.0 - BN_EPS))?);
             norms.push((prefix.to_string(), bias.clone()));
         }
         let file = weights::WeightFile {
@@ -637,9 +634,7 @@ impl Trainer {
                 measured = measure(&xs)?;
             }
             change = 0.0;
-            for (i, ((prefix, bias), (mean, unbiased))) in
-                norms.iter().zip(&measured).enumerate()
-            {
+            for (i, ((prefix, bias), (mean, unbiased))) in norms.iter().zip(&measured).enumerate() {
                 let variance = (unbiased * biased[i])?;
                 let spread = (&variance + BN_EPS)?.sqrt()?;
                 var(prefix, "running_mean")?.set(mean)?;
@@ -1371,7 +1366,9 @@ mod tests {
                 rgb: (0..32 * 32 * 3)
                     .map(|v| ((v * (i + 3) + 17 * i) % 251) as u8)
                     .collect(),
-                labels: (0..32 * 32).map(|v| ((v / 32 + v % 7 + i) % 3) as u8).collect(),
+                labels: (0..32 * 32)
+                    .map(|v| ((v / 32 + v % 7 + i) % 3) as u8)
+                    .collect(),
             })
             .collect();
         // Trained for two epochs, so that its BatchNorms hold statistics and affine terms far
@@ -1435,7 +1432,13 @@ mod tests {
         let again = weights::read(&again).unwrap();
         assert_eq!(again.tensors.len(), file.tensors.len());
         for (name, t) in &file.tensors {
-            let m = t.abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            let m = t
+                .abs()
+                .unwrap()
+                .max_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap();
             let d = max_diff(t, &again.tensors[name]);
             assert!(d <= 2e-3 * m.max(1e-3), "{name}: {d} of {m}");
         }
@@ -1443,7 +1446,10 @@ mod tests {
         // are what the batch has). With BatchNorm left at γ = 1 it is not.
         let train = tuned.model.forward_t(&xs, true).unwrap();
         let d = max_diff(&train, &reference);
-        assert!(d < 2e-3 * scale, "training mode differs by {d} (scale {scale})");
+        assert!(
+            d < 2e-3 * scale,
+            "training mode differs by {d} (scale {scale})"
+        );
         let mut uncalibrated = file.tensors.clone();
         for (name, var) in tuned.vars().unwrap() {
             if let Some(prefix) = name.strip_suffix(".bn.weight") {
@@ -1451,7 +1457,10 @@ mod tests {
                 uncalibrated.insert(name.clone(), ones.clone());
                 let bias = file.tensors[&format!("{prefix}.conv.bias")].clone();
                 uncalibrated.insert(format!("{prefix}.bn.bias"), bias);
-                uncalibrated.insert(format!("{prefix}.bn.running_mean"), ones.zeros_like().unwrap());
+                uncalibrated.insert(
+                    format!("{prefix}.bn.running_mean"),
+                    ones.zeros_like().unwrap(),
+                );
                 uncalibrated.insert(format!("{prefix}.bn.running_var"), ones);
             }
         }
@@ -1463,7 +1472,10 @@ mod tests {
         };
         plain.load_vars(&exported, &plain_file).unwrap();
         let d = max_diff(&plain.model.forward_t(&xs, true).unwrap(), &reference);
-        assert!(d > 1e-2 * scale, "uncalibrated training mode differs by only {d}");
+        assert!(
+            d > 1e-2 * scale,
+            "uncalibrated training mode differs by only {d}"
+        );
         // A checkpoint is no exported file, an exported file no checkpoint, and no frames
         // calibrate nothing.
         assert!(Trainer::init_from_exported(&ckpt, shape, &fine, &samples).is_err());

@@ -498,14 +498,7 @@ fn run_scene(
 
     // 2. Perceive → 3. scene → 4. plan → 5. validate.
     let static_cell = pipeline::static_objects(truth);
-    let perceived = pipeline::perceive(
-        &frame,
-        &q_now,
-        &body,
-        &static_cell,
-        segmenter,
-        perception,
-    )?;
+    let perceived = pipeline::perceive(&frame, &q_now, &body, &static_cell, segmenter, perception)?;
     let t_plan = Instant::now();
     let scene =
         pipeline::planning_scene(truth, &perceived.obstacles, &body, &q_now, motion.padding);
