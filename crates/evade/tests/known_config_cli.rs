@@ -111,7 +111,7 @@ fn run_uses_the_configured_known_objects() {
         "{seed_labels:?}"
     );
 
-    let blue = last_json(&dry_run(&run_config(&dir, "blue.toml", |k| blue_obj1(k))));
+    let blue = last_json(&dry_run(&run_config(&dir, "blue.toml", blue_obj1)));
     assert_eq!(blue["obstacles_known"], 1, "{blue}");
     let blue_labels = labels(&blue);
     assert!(
