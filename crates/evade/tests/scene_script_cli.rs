@@ -34,17 +34,22 @@ position = [0.40, 0.62, 0.04]
 appear_s = 1.0
 "#;
 
+/// `evade demo --no-cnn --scene SCENE --out DIR/report`.
+fn demo_scene(dir: &std::path::Path, scene: &std::path::Path) -> std::process::Output {
+    evade()
+        .args(["demo", "--no-cnn", "--scene"])
+        .arg(scene)
+        .arg("--out")
+        .arg(dir.join("report"))
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn demo_runs_a_scene_files_script_through_the_live_loop() {
     let dir = temp("demo");
     let scene = scene_file(&dir, "parcel.toml", BOX_AWAY);
-    let out = evade()
-        .args(["demo", "--no-cnn", "--scene"])
-        .arg(&scene)
-        .arg("--out")
-        .arg(dir.join("report"))
-        .output()
-        .unwrap();
+    let out = demo_scene(&dir, &scene);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     let summary: serde_json::Value = serde_json::from_slice(
@@ -73,13 +78,7 @@ fn a_bad_script_entry_is_refused_naming_the_file_the_entry_and_the_field() {
         "bad.toml",
         &BOX_AWAY.replace("size = [0.08, 0.08, 0.10]", "size = [0.08, -0.08, 0.10]"),
     );
-    let out = evade()
-        .args(["demo", "--no-cnn", "--scene"])
-        .arg(&scene)
-        .arg("--out")
-        .arg(dir.join("report"))
-        .output()
-        .unwrap();
+    let out = demo_scene(&dir, &scene);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     for want in [

@@ -527,7 +527,7 @@ impl CollisionWorld {
             }));
         }
         debug_assert!(w.frame.len() <= MAX_LINKS);
-        w.lanes = batch::BodyLanes::new(&w, &body);
+        w.lanes = batch::BodyLanes::new(&w);
         for o in objects {
             w.add_object(o.clone())?;
         }

@@ -421,20 +421,16 @@ fn race<W: ValidityWorld + ?Sized>(
         )
     });
     // The winner's path; otherwise this thread's answer (a timeout or the iteration limit).
-    let ((status, s), other) = if matches!(mine.0, PlanStatus::Exact(_)) {
-        (mine, None)
-    } else if matches!(theirs.0, PlanStatus::Exact(_)) {
-        (theirs, None)
-    } else {
-        (mine, Some(theirs))
-    };
+    let (status, s) =
+        if matches!(theirs.0, PlanStatus::Exact(_)) && !matches!(mine.0, PlanStatus::Exact(_)) {
+            theirs
+        } else {
+            mine
+        };
     *stats = RrtStats {
         iterations: RACE_AFTER + s.iterations,
         ..s
     };
-    if let (Some(_), PlanStatus::Timeout | PlanStatus::IterationLimit) = (other, &status) {
-        tracing::debug!("neither racing search found a path");
-    }
     status
 }
 

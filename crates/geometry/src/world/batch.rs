@@ -28,7 +28,7 @@ use evade_kinematics::Joints;
 use glam::DVec3;
 
 use super::{CollisionWorld, Prim, PrimKind, count_screened};
-use crate::body::{ChainStep, LocalSphere, RobotBody};
+use crate::body::{ChainStep, LocalSphere};
 
 /// Configurations per batch.
 pub const LANES: usize = 8;
@@ -410,9 +410,9 @@ impl Default for BodyLanes {
 }
 
 impl BodyLanes {
-    pub(super) fn new(world: &CollisionWorld, body: &RobotBody) -> BodyLanes {
+    pub(super) fn new(world: &CollisionWorld) -> BodyLanes {
         let grow = |r: f64| (r + SCREEN_MARGIN) as f32;
-        let steps = body.chain_steps().map(|s: ChainStep| {
+        let steps = world.body.chain_steps().map(|s: ChainStep| {
             (
                 (!s.pre_identity).then(|| Pose32::new(&s.pre)),
                 s.turns,
@@ -793,7 +793,7 @@ fn batch_baseline(w: &CollisionWorld, qs: &[Joints], c: &mut Scratch) -> bool {
 }
 
 /// Runs `kernel` with this thread's scratch, large enough for `w`.
-fn with_centers(w: &CollisionWorld, kernel: impl FnOnce(&mut Scratch) -> bool) -> bool {
+fn with_scratch(w: &CollisionWorld, kernel: impl FnOnce(&mut Scratch) -> bool) -> bool {
     SCRATCH.with_borrow_mut(|scratch| {
         if scratch.links.len() < w.frame.len() {
             scratch.links.resize(w.frame.len(), [[0.0; LANES]; 3]);
@@ -806,7 +806,7 @@ fn with_centers(w: &CollisionWorld, kernel: impl FnOnce(&mut Scratch) -> bool) -
 }
 
 fn screen(w: &CollisionWorld, a: &Joints, b: &Joints, n: usize) -> bool {
-    with_centers(w, |c| {
+    with_scratch(w, |c| {
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU has AVX2 (checked just above).
@@ -817,7 +817,7 @@ fn screen(w: &CollisionWorld, a: &Joints, b: &Joints, n: usize) -> bool {
 }
 
 fn batch(w: &CollisionWorld, qs: &[Joints]) -> bool {
-    with_centers(w, |c| {
+    with_scratch(w, |c| {
         #[cfg(target_arch = "x86_64")]
         if has_avx2() {
             // SAFETY: the CPU has AVX2 (checked just above).
