@@ -1402,24 +1402,17 @@ mod tests {
         assert_eq!(tuned.progress().epochs_done, 0);
         let rgb: Vec<u8> = samples.iter().flat_map(|s| s.rgb.iter().copied()).collect();
         let xs = tuned.input(rgb, &[], (4, 32, 32)).unwrap();
-        let max_diff = |a: &Tensor, b: &Tensor| -> f32 {
-            (a - b)
-                .unwrap()
-                .abs()
+        let max_abs = |t: &Tensor| -> f32 {
+            t.abs()
                 .unwrap()
                 .max_all()
                 .unwrap()
                 .to_scalar::<f32>()
                 .unwrap()
         };
+        let max_diff = |a: &Tensor, b: &Tensor| max_abs(&(a - b).unwrap());
         let reference = folded.forward_t(&xs, false).unwrap();
-        let scale = reference
-            .abs()
-            .unwrap()
-            .max_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap();
+        let scale = max_abs(&reference);
         assert!(scale > 0.1, "{scale}");
         // Inference: the file's network.
         let eval = tuned.model.forward_t(&xs, false).unwrap();
@@ -1432,13 +1425,7 @@ mod tests {
         let again = weights::read(&again).unwrap();
         assert_eq!(again.tensors.len(), file.tensors.len());
         for (name, t) in &file.tensors {
-            let m = t
-                .abs()
-                .unwrap()
-                .max_all()
-                .unwrap()
-                .to_scalar::<f32>()
-                .unwrap();
+            let m = max_abs(t);
             let d = max_diff(t, &again.tensors[name]);
             assert!(d <= 2e-3 * m.max(1e-3), "{name}: {d} of {m}");
         }
